@@ -1,0 +1,154 @@
+# Vehicle–slab-track coupled model: every parameter with its unit and its source.
+# Each entry is {value, unit, source}. A user file given with `--config` may override any entry,
+# either with the same {value: ...} form or with a bare number.
+#
+# Conventions: vertical displacements positive downward; x along the track in the direction of
+# travel, x = 0 at the start of slab 1. The track model is ONE rail and the half of the track
+# under it (the "per rail" values below); the vehicle is the whole car, each wheelset carrying
+# two wheel loads (Eq. 4 of the paper).
+
+vehicle:
+  car_body_mass: {value: 26100.0, unit: kg, source: "paper Table 1 (CRH2 trailer)"}
+  bogie_mass: {value: 2600.0, unit: kg, source: "paper Table 1"}
+  wheelset_mass: {value: 2100.0, unit: kg, source: "paper Table 1"}
+  car_body_pitch_inertia: {value: 1.28e6, unit: kg m^2, source: "paper Table 1"}
+  bogie_pitch_inertia: {value: 1424.0, unit: kg m^2, source: "paper Table 1"}
+  primary_stiffness_per_axle_box:
+    value: 1.176e6
+    unit: N/m
+    source: >-
+      paper Table 1 row 'stiffness of primary suspension' (label and symbol K_pz agree);
+      within the published 0.75-1.2 MN/m per axle box
+  axle_boxes_per_wheelset: {value: 2, unit: "-", source: "one primary spring and damper each side"}
+  primary_damping_per_axle_box:
+    value: 2.0e4
+    unit: N s/m
+    source: >-
+      published high-speed cars 1e4-3e4 N s/m per axle box (domain notes). Table 1's
+      1.02e6 N s/m gives a bogie bounce damping ratio near 18 and is not used
+  secondary_stiffness_per_bogie:
+    value: 9.91e5
+    unit: N/m
+    source: >-
+      paper Table 1 row 'stiffness of secondary suspension', read as the total of the two air
+      springs of one bogie; gives car-body bounce 1.4 Hz
+  secondary_damping_per_bogie:
+    value: 4.0e4
+    unit: N s/m
+    source: >-
+      two dampers of 2e4 N s/m, inside the published 1e4-4.5e4 N s/m (domain notes). Table 1's
+      1.96e5 N s/m gives a car-body bounce damping ratio of 0.86 and is not used
+  half_wheelbase: {value: 1.25, unit: m, source: "paper Table 1, l_t"}
+  half_bogie_pivot_distance: {value: 8.75, unit: m, source: "paper Table 1, l_c"}
+  wheel_radius: {value: 0.43, unit: m, source: "paper Table 1"}
+
+contact:
+  tread: {value: worn, unit: "-", source: "paper Sec. 2.3 ('wear type' tread); worn or conical"}
+  gravity: {value: 9.81, unit: m/s^2, source: "standard"}
+
+rail:
+  youngs_modulus: {value: 2.059e11, unit: Pa, source: "paper Table 2"}
+  second_moment_of_area: {value: 3.217e-5, unit: m^4, source: "paper Table 2 (CHN60 rail)"}
+  mass_per_length: {value: 60.64, unit: kg/m, source: "paper Table 2"}
+  modes:
+    value: auto
+    unit: "-"
+    source: >-
+      'auto' = the most modes the stability limit h*omega_max < 2 allows (Zhai 1996), found by
+      eigen-analysis of the linearised coupled system; or a whole number (refused if unstable)
+
+rail_pad:
+  stiffness: {value: 6.0e7, unit: N/m, source: "paper Table 2, per fastener"}
+  damping: {value: 7.5e4, unit: N s/m, source: "paper Table 2, per fastener"}
+  spacing: {value: 0.65, unit: m, source: "paper Table 2"}
+
+slab:
+  length: {value: 6.5, unit: m, source: "paper Table 2 (CRTS II)"}
+  mass_per_rail:
+    value: 4150.0
+    unit: kg
+    source: "half of paper Table 2's 8.3e3 kg slab (one rail carries half the slab)"
+  youngs_modulus: {value: 3.9e10, unit: Pa, source: "paper Table 2 (3.9e4 MPa)"}
+  second_moment_of_area_per_rail:
+    value: 8.5e-4
+    unit: m^4
+    source: >-
+      half of 2.55 m x 0.2 m / 12 = 1.7e-3 m^4 (CRTS II slab, b0 = 2.55 m from paper Sec. 2.5,
+      0.2 m thick); Table 2's 3.32e7 m^4 is a misprint
+  bending_modes:
+    value: 6
+    unit: "-"
+    source: >-
+      free-free bending modes per slab besides bounce and pitch (6th: half-wavelength 1.0 m,
+      about 480 Hz); needed for the local effect of one unit (paper Fig. 5)
+
+ca_mortar:
+  stiffness_per_length:
+    value: 1.25e9
+    unit: N/m^2
+    source: "paper Table 2, read per metre per rail (published per-rail set 1.5e9, S&V 2014 304219)"
+  damping_per_length:
+    value: 3.458e4
+    unit: N s/m^2
+    source: "paper Table 2, per metre per rail"
+  unit_length: {value: 0.65, unit: m, source: "paper Sec. 2.5, l_s"}
+  units_per_slab: {value: 10, unit: "-", source: "paper Sec. 2.5"}
+  points_per_unit:
+    value: 2
+    unit: "-"
+    source: "midpoint quadrature points per unit for the distributed mortar spring-damper"
+
+support_layer:
+  mass_per_length_per_rail:
+    value: 1106.0
+    unit: kg/m
+    source: "CRTS II hydraulically bound layer 2.95 m x 0.30 m, 2500 kg/m^3, half per rail"
+  youngs_modulus:
+    value: 2.55e10
+    unit: Pa
+    source: "C15 concrete (Zhai, Vehicle-Track Coupled Dynamics, slab-track parameters)"
+  second_moment_of_area_per_rail:
+    value: 3.32e-3
+    unit: m^4
+    source: "half of 2.95 m x 0.30 m^3 / 12 = 6.64e-3 m^4"
+  mode_half_wavelength:
+    value: 1.3
+    unit: m
+    source: "shortest half-wavelength of the simply supported support-layer modes (2 CA units)"
+
+subgrade:
+  stiffness_per_length:
+    value: 1.08e8
+    unit: N/m^2
+    source: "Zhai's set 6.5e7 N/m per support at 0.6 m spacing, per rail (domain notes)"
+  damping_per_length:
+    value: 5.2e4
+    unit: N s/m^2
+    source: "Zhai's set 3.1e4 N s/m per support at 0.6 m spacing, per rail"
+
+geometry:
+  slabs: {value: 16, unit: "-", source: "paper Sec. 2.5 (104 m)"}
+  known_slabs_before: {value: 5, unit: "-", source: "paper Sec. 2.5 (slabs 1-5 known)"}
+  known_slabs_after: {value: 1, unit: "-", source: "paper Sec. 2.5 (slab 16 known)"}
+  rear_wheel_start:
+    value: 2.275
+    unit: m
+    source: >-
+      rear wheel position at t = 0 (front wheel 20 m ahead); inside the first slab so that the
+      simply supported rail end is behind the car
+  end_margin:
+    value: 0.65
+    unit: m
+    source: "the signal ends when the front wheel is this far past the last estimated unit"
+
+integration:
+  sampling_rate: {value: 10000.0, unit: Hz, source: "paper Sec. 2.6"}
+  substeps_per_sample:
+    value: 1
+    unit: "-"
+    source: "time step = 1 / (sampling_rate * substeps_per_sample)"
+  psi: {value: 0.5, unit: "-", source: "Zhai, Int. J. Numer. Meth. Eng. 39 (1996)"}
+  phi: {value: 0.5, unit: "-", source: "Zhai 1996"}
+
+irregularity:
+  sample_spacing: {value: 0.05, unit: m, source: "grid of the generated profile (cubic spline between)"}

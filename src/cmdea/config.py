@@ -1,0 +1,180 @@
+"""Model configuration: config/model.yaml ({value, unit, source} entries) to ModelParameters.
+
+Only the command line and the workflow read files; the physics receives the dataclasses.
+"""
+
+from __future__ import annotations
+
+import copy
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cmdea.model import IntegrationParameters, ModelError, ModelParameters
+from cmdea.track import TrackGeometry, TrackParameters
+from cmdea.vehicle import VehicleParameters
+
+
+class ConfigError(ValueError):
+    """A configuration entry that is missing or out of range (the message names it)."""
+
+
+def default_config_path() -> Path:
+    """The packaged copy of config/model.yaml."""
+    return Path(str(resources.files("cmdea") / "data" / "model.yaml"))
+
+
+def load_config(path: str | Path | None = None, overrides: dict | None = None) -> dict:
+    """The default model configuration, updated by a user file and then by ``overrides``."""
+    with open(default_config_path()) as fh:
+        config = yaml.safe_load(fh)
+    if path is not None:
+        try:
+            with open(path) as fh:
+                user = yaml.safe_load(fh) or {}
+        except OSError as exc:
+            raise ConfigError(f"--config: cannot read {path}: {exc.strerror}") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"--config: {path} is not valid YAML ({exc.__class__.__name__})"
+                              ) from None
+        if not isinstance(user, dict):
+            raise ConfigError(f"--config: {path} must hold a mapping of sections")
+        config = merge(config, user)
+    if overrides:
+        config = merge(config, overrides)
+    return config
+
+
+def merge(base: dict, update: dict, _where: str = "") -> dict:
+    """Deep-merge ``update`` into a copy of ``base``; unknown keys are refused."""
+    out = copy.deepcopy(base)
+    for key, value in update.items():
+        where = f"{_where}{key}"
+        if key not in out:
+            raise ConfigError(f"{where}: unknown key (allowed: {', '.join(sorted(out))})")
+        if isinstance(out[key], dict) and "value" in out[key]:
+            out[key]["value"] = value["value"] if isinstance(value, dict) else value
+        elif isinstance(out[key], dict):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{where}: must be a mapping")
+            out[key] = merge(out[key], value, where + ".")
+        else:
+            out[key] = value
+    return out
+
+
+def _number(value: Any) -> Any:
+    """YAML 1.1 reads 1.28e6 (no exponent sign) as a string: take it as the number it is."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def values(config: dict) -> dict[str, dict[str, Any]]:
+    """Strip units and sources: {section: {key: value}}."""
+    return {sec: {k: _number(v["value"] if isinstance(v, dict) else v)
+                  for k, v in entries.items()}
+            for sec, entries in config.items()}
+
+
+def _positive(v: dict, section: str, key: str, integer: bool = False, zero_ok: bool = False):
+    value = v[section][key]
+    name = f"{section}.{key}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name}: {value!r} must be a number")
+    if integer and int(value) != value:
+        raise ConfigError(f"{name}: {value!r} must be a whole number")
+    if not (value >= 0 if zero_ok else value > 0) or value != value or value == float("inf"):
+        raise ConfigError(f"{name}: {value!r} must be {'>= 0' if zero_ok else '> 0'} and finite")
+    return int(value) if integer else float(value)
+
+
+def model_parameters(config: dict) -> ModelParameters:
+    """Validate a configuration and build the physics' parameter objects."""
+    v = values(config)
+    pos = lambda s, k, **kw: _positive(v, s, k, **kw)  # noqa: E731
+    vp = VehicleParameters(
+        car_body_mass=pos("vehicle", "car_body_mass"),
+        bogie_mass=pos("vehicle", "bogie_mass"),
+        wheelset_mass=pos("vehicle", "wheelset_mass"),
+        car_body_pitch_inertia=pos("vehicle", "car_body_pitch_inertia"),
+        bogie_pitch_inertia=pos("vehicle", "bogie_pitch_inertia"),
+        primary_stiffness_per_axle_box=pos("vehicle", "primary_stiffness_per_axle_box"),
+        axle_boxes_per_wheelset=pos("vehicle", "axle_boxes_per_wheelset", integer=True),
+        primary_damping_per_axle_box=pos("vehicle", "primary_damping_per_axle_box", zero_ok=True),
+        secondary_stiffness_per_bogie=pos("vehicle", "secondary_stiffness_per_bogie"),
+        secondary_damping_per_bogie=pos("vehicle", "secondary_damping_per_bogie", zero_ok=True),
+        half_wheelbase=pos("vehicle", "half_wheelbase"),
+        half_bogie_pivot_distance=pos("vehicle", "half_bogie_pivot_distance"),
+        wheel_radius=pos("vehicle", "wheel_radius"),
+    )
+    units_per_slab = pos("ca_mortar", "units_per_slab", integer=True)
+    slab_length = pos("slab", "length")
+    unit_length = pos("ca_mortar", "unit_length")
+    pad_spacing = pos("rail_pad", "spacing")
+    if abs(units_per_slab * unit_length - slab_length) > 1e-9:
+        raise ConfigError("ca_mortar.unit_length: units_per_slab x unit_length must equal "
+                          f"slab.length ({slab_length} m)")
+    pads_per_slab = slab_length / pad_spacing
+    if abs(pads_per_slab - round(pads_per_slab)) > 1e-9:
+        raise ConfigError("rail_pad.spacing: a slab must hold a whole number of pad bays")
+    tp = TrackParameters(
+        rail_youngs_modulus=pos("rail", "youngs_modulus"),
+        rail_second_moment=pos("rail", "second_moment_of_area"),
+        rail_mass_per_length=pos("rail", "mass_per_length"),
+        pad_stiffness=pos("rail_pad", "stiffness"),
+        pad_damping=pos("rail_pad", "damping", zero_ok=True),
+        pad_spacing=pad_spacing,
+        slab_length=slab_length,
+        slab_mass=pos("slab", "mass_per_rail"),
+        slab_youngs_modulus=pos("slab", "youngs_modulus"),
+        slab_second_moment=pos("slab", "second_moment_of_area_per_rail"),
+        slab_bending_modes=pos("slab", "bending_modes", integer=True, zero_ok=True),
+        ca_stiffness_per_length=pos("ca_mortar", "stiffness_per_length"),
+        ca_damping_per_length=pos("ca_mortar", "damping_per_length", zero_ok=True),
+        unit_length=unit_length,
+        units_per_slab=units_per_slab,
+        ca_points_per_unit=pos("ca_mortar", "points_per_unit", integer=True),
+        support_mass_per_length=pos("support_layer", "mass_per_length_per_rail"),
+        support_youngs_modulus=pos("support_layer", "youngs_modulus"),
+        support_second_moment=pos("support_layer", "second_moment_of_area_per_rail"),
+        support_mode_half_wavelength=pos("support_layer", "mode_half_wavelength"),
+        subgrade_stiffness_per_length=pos("subgrade", "stiffness_per_length"),
+        subgrade_damping_per_length=pos("subgrade", "damping_per_length", zero_ok=True),
+    )
+    slabs = pos("geometry", "slabs", integer=True)
+    before = pos("geometry", "known_slabs_before", integer=True, zero_ok=True)
+    after = pos("geometry", "known_slabs_after", integer=True, zero_ok=True)
+    if before + after >= slabs:
+        raise ConfigError("geometry.slabs: must exceed known_slabs_before + known_slabs_after")
+    geometry = TrackGeometry(slabs, before, after, units_per_slab, slab_length)
+    ip = IntegrationParameters(
+        sampling_rate=pos("integration", "sampling_rate"),
+        substeps_per_sample=pos("integration", "substeps_per_sample", integer=True),
+        psi=float(v["integration"]["psi"]),
+        phi=float(v["integration"]["phi"]),
+    )
+    modes = v["rail"]["modes"]
+    if modes == "auto":
+        rail_modes = None
+    else:
+        rail_modes = pos("rail", "modes", integer=True)
+    tread = v["contact"]["tread"]
+    if tread not in ("worn", "conical"):
+        raise ConfigError(f"contact.tread: {tread!r} must be worn or conical")
+    return ModelParameters(
+        vehicle=vp, track=tp, geometry=geometry, integration=ip, rail_modes=rail_modes,
+        tread=tread, gravity=pos("contact", "gravity"),
+        rear_wheel_start=pos("geometry", "rear_wheel_start"),
+        end_margin=pos("geometry", "end_margin", zero_ok=True),
+        irregularity_spacing=pos("irregularity", "sample_spacing"),
+    )
+
+
+__all__ = ["ConfigError", "ModelError", "load_config", "model_parameters", "merge", "values",
+           "default_config_path"]

@@ -1,0 +1,580 @@
+"""The vehicle–slab-track coupled model: assembly, static equilibrium, stability, simulation.
+
+A :class:`CoupledModel` is built once for a vehicle, a track, a speed and a rail profile; it
+then simulates any batch of CA mortar damage vectors, from static equilibrium or from a saved
+:class:`SimulationState`, with Zhai's explicit method (:mod:`cmdea.integration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.linalg import eigh
+
+from cmdea import contact, integration, track, vehicle
+from cmdea.track import TrackGeometry, TrackParameters
+from cmdea.vehicle import VehicleParameters
+
+N_VEHICLE = vehicle.N_DOF
+
+
+@dataclass(frozen=True)
+class IntegrationParameters:
+    sampling_rate: float = 10_000.0  # Hz
+    substeps_per_sample: int = 1
+    psi: float = 0.5
+    phi: float = 0.5
+
+    @property
+    def time_step(self) -> float:
+        return 1.0 / (self.sampling_rate * self.substeps_per_sample)
+
+
+@dataclass(frozen=True)
+class ModelParameters:
+    """Everything the physics needs; built from config/model.yaml by :mod:`cmdea.config`."""
+
+    vehicle: VehicleParameters
+    track: TrackParameters
+    geometry: TrackGeometry
+    integration: IntegrationParameters
+    rail_modes: int | None = None  # None: the most the stability limit allows
+    tread: str = "worn"
+    gravity: float = 9.81
+    rear_wheel_start: float = 2.275
+    end_margin: float = 0.65
+    irregularity_spacing: float = 0.05
+
+
+class ModelError(ValueError):
+    """A parameter combination the model refuses (the message names the field)."""
+
+
+@dataclass
+class SimulationState:
+    """Full dynamic state of a batch at one time step: enough to resume bit for bit."""
+
+    X: np.ndarray  # (batch, n_dof) displacements
+    V: np.ndarray  # velocities
+    A: np.ndarray  # accelerations at this step
+    A_prev: np.ndarray  # accelerations at the previous step
+    step: int  # time-step index (0 = start of the pass)
+    first_step: bool = True  # the next step is the starting step (psi = phi = 0)
+    contact: np.ndarray = field(default=None)  # (batch, 4) contact forces at this step
+
+    @property
+    def batch_size(self) -> int:
+        return self.X.shape[0]
+
+    def copy(self) -> SimulationState:
+        return SimulationState(
+            self.X.copy(), self.V.copy(), self.A.copy(), self.A_prev.copy(), self.step,
+            self.first_step, self.contact.copy(),
+        )
+
+    def select(self, members) -> SimulationState:
+        """A state made of the given batch members (index array or list, repeats allowed)."""
+        idx = np.asarray(members, dtype=int)
+        return SimulationState(
+            self.X[idx].copy(), self.V[idx].copy(), self.A[idx].copy(), self.A_prev[idx].copy(),
+            self.step, self.first_step, self.contact[idx].copy(),
+        )
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {"X": self.X, "V": self.V, "A": self.A, "A_prev": self.A_prev,
+                "contact": self.contact, "step": np.array(self.step),
+                "first_step": np.array(self.first_step)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> SimulationState:
+        return cls(
+            np.array(arrays["X"], dtype=float), np.array(arrays["V"], dtype=float),
+            np.array(arrays["A"], dtype=float), np.array(arrays["A_prev"], dtype=float),
+            int(arrays["step"]), bool(arrays["first_step"]),
+            np.array(arrays["contact"], dtype=float),
+        )
+
+
+@dataclass
+class SimulationResult:
+    """Recorded signals of a batch run: one row per damage vector."""
+
+    time_s: np.ndarray  # (n_samples,)
+    position_m: np.ndarray  # front-wheel position, (n_samples,)
+    wheel_acceleration: np.ndarray  # front wheel, m/s^2, (batch, n_samples)
+    contact_force: np.ndarray  # N, (batch, n_samples, 4)
+    state: SimulationState  # state after the last step
+
+
+def zhai_stability_limit(zeta: float, psi: float = 0.5, phi: float = 0.5) -> float:
+    """Largest h*omega for which Zhai's method is stable on a mode of damping ratio zeta.
+
+    Found by bisection on the spectral radius of the method's amplification matrix for
+    x'' + 2 zeta omega x' + omega^2 x = 0 (2.0 when zeta = 0).
+    """
+    zeta = float(np.clip(zeta, 0.0, 1.0))
+    return _zhai_limit_cached(round(zeta, 6), psi, phi)
+
+
+@lru_cache(maxsize=4096)
+def _zhai_limit_cached(zeta: float, psi: float, phi: float) -> float:
+    def radius(w):
+        t = np.array([[1, 1, 0.5 + psi, -psi], [0, 1, 1 + phi, -phi], [0, 0, 0, 0],
+                      [0, 0, 1, 0]], dtype=float)
+        t[2] = -(w**2) * t[0] - 2 * zeta * w * t[1]
+        return np.max(np.abs(np.linalg.eigvals(t)))
+
+    lo, hi = 1e-3, 2.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if radius(mid) <= 1.0 + 1e-9:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _stability(mass, K, C, h, n_top: int = 12, vehicle_dofs=None) -> tuple[float, float]:
+    """(omega_max, max h*omega/limit(zeta)) from the top eigenpairs of (K, M).
+
+    The track rows carry one rail and the wheelset rows two wheels; scaling the track rows
+    (all rows but ``vehicle_dofs``, default the first 10) by 2 makes K symmetric.
+    """
+    n = K.shape[0]
+    scale = np.full(n, 2.0)
+    if vehicle_dofs is None:
+        vehicle_dofs = np.arange(N_VEHICLE)
+    scale[vehicle_dofs] = 1.0
+    ms = mass * scale
+    inv_sqrt_m = 1.0 / np.sqrt(ms)
+    Ks = (K * scale[:, None]) * np.outer(inv_sqrt_m, inv_sqrt_m)
+    Cs = (C * scale[:, None]) * np.outer(inv_sqrt_m, inv_sqrt_m)
+    Ks = 0.5 * (Ks + Ks.T)
+    top = min(n_top, n)
+    w2, vecs = eigh(Ks, subset_by_index=[n - top, n - 1])
+    omega = np.sqrt(np.clip(w2, 0.0, None))
+    ratio = 0.0
+    for i in range(top):
+        if omega[i] <= 0:
+            continue
+        zeta = float(vecs[:, i] @ Cs @ vecs[:, i]) / (2 * omega[i])
+        ratio = max(ratio, h * omega[i] / zhai_stability_limit(zeta))
+    return float(omega[-1]), float(ratio)
+
+
+class CoupledModel:
+    """Vehicle (10 DOF) on one rail of a slab track, at constant speed over a rail profile."""
+
+    def __init__(
+        self,
+        params: ModelParameters,
+        speed_kmh: float,
+        irregularity_x: np.ndarray | None = None,
+        irregularity_z: np.ndarray | None = None,
+    ):
+        if not (np.isfinite(speed_kmh) and speed_kmh > 0):
+            raise ModelError(f"speed: {speed_kmh} km/h must be > 0")
+        self.params = params
+        self.speed_kmh = float(speed_kmh)
+        self.speed = self.speed_kmh / 3.6
+        p, tp, geo = params, params.track, params.geometry
+        self.geometry = geo
+        self.h = p.integration.time_step
+        self.record_every = p.integration.substeps_per_sample
+        vp = p.vehicle
+
+        # Passage: the front wheel runs from start to the end of the estimated units + margin.
+        self.wheel_lags = vp.wheel_lags()
+        self.front_start = p.rear_wheel_start + self.wheel_lags[-1]
+        self.front_end = geo.estimated_end + p.end_margin
+        if self.front_end > geo.length:
+            raise ModelError("geometry.end_margin: the front wheel would leave the model")
+        if self.front_start >= geo.estimated_start:
+            raise ModelError(
+                "geometry.known_slabs_before: the estimated units must start ahead of the front "
+                f"wheel's start at {self.front_start:.3f} m"
+            )
+        n_samples = int(np.floor((self.front_end - self.front_start)
+                                 / (self.speed / p.integration.sampling_rate))) + 1
+        self.n_samples = n_samples
+        self.n_steps = (n_samples - 1) * self.record_every
+        steps = np.arange(self.n_steps + 2)  # one spare for safety at the end
+        front = self.front_start + self.speed * self.h * steps
+        self.wheel_x = np.ascontiguousarray(front[:, None] - self.wheel_lags[None, :])
+
+        # Rail profile under each wheel at its own position (cubic spline of the sample).
+        if irregularity_x is None:
+            irregularity_x = np.array([0.0, geo.length])
+            irregularity_z = np.zeros(2)
+        self.irregularity_x = np.asarray(irregularity_x, dtype=float)
+        self.irregularity_z = np.asarray(irregularity_z, dtype=float)
+        if (self.irregularity_x[0] > self.wheel_x.min() + 1e-9
+                or self.irregularity_x[-1] < self.wheel_x.max() - 1e-9):
+            raise ModelError("irregularity: the profile must cover every wheel's path "
+                             f"({self.wheel_x.min():.2f}-{self.wheel_x.max():.2f} m)")
+        if np.all(self.irregularity_z == 0):
+            self.wheel_irregularity = np.zeros_like(self.wheel_x)
+        else:
+            spline = CubicSpline(self.irregularity_x, self.irregularity_z)
+            self.wheel_irregularity = np.ascontiguousarray(spline(self.wheel_x))
+
+        # Vehicle.
+        self.vehicle_mass = vehicle.mass_vector(vp)
+        self.vehicle_k = vehicle.stiffness_matrix(vp)
+        self.vehicle_c = vehicle.damping_matrix(vp)
+        self.vehicle_gravity = vehicle.gravity_forces(vp, p.gravity)
+        self.hertz_g = contact.hertz_coefficient(vp.wheel_radius, p.tread)
+        self.static_wheel_load = vp.static_wheel_load(p.gravity)
+
+        # Track discretisation.
+        L = geo.length
+        self.pad_x = (np.arange(round(L / tp.pad_spacing)) + 0.5) * tp.pad_spacing
+        self.pad_slab = np.minimum((self.pad_x // tp.slab_length).astype(np.int64), geo.slabs - 1)
+        n_q = tp.ca_points_per_unit
+        ca_dx = tp.unit_length / n_q
+        self.ca_x = (np.arange(geo.n_units * n_q) + 0.5) * ca_dx
+        self.ca_unit = np.arange(geo.n_units * n_q) // n_q
+        self.ca_slab = (self.ca_unit // geo.units_per_slab).astype(np.int64)
+        self.ca_k = tp.ca_stiffness_per_length * ca_dx
+        self.ca_c = tp.ca_damping_per_length * ca_dx
+
+        self.n_slab_modes = 2 + tp.slab_bending_modes
+        slab_local = lambda x, s: x - s * tp.slab_length  # noqa: E731
+        self.pad_slab_shapes = np.ascontiguousarray(track.free_free_mode_shapes(
+            slab_local(self.pad_x, self.pad_slab), tp.slab_bending_modes, tp.slab_length,
+            tp.slab_mass)[0])
+        self.ca_slab_shapes = np.ascontiguousarray(track.free_free_mode_shapes(
+            slab_local(self.ca_x, self.ca_slab), tp.slab_bending_modes, tp.slab_length,
+            tp.slab_mass)[0])
+        self.slab_omega2 = track.free_free_omega2(
+            tp.slab_bending_modes, tp.slab_length, tp.slab_youngs_modulus * tp.slab_second_moment,
+            tp.slab_mass)
+
+        n_support = max(1, int(round(L / tp.support_mode_half_wavelength)))
+        rho_b = tp.support_mass_per_length
+        self.support_omega2 = (
+            track.simply_supported_omega2(n_support, L, tp.support_youngs_modulus
+                                          * tp.support_second_moment, rho_b)
+            + tp.subgrade_stiffness_per_length / rho_b)
+        self.support_damping = np.full(n_support, tp.subgrade_damping_per_length / rho_b)
+        self.ca_support_shapes = np.ascontiguousarray(
+            track.rail_mode_shapes(self.ca_x, n_support, L, rho_b))
+
+        self.n_support = n_support
+        self._healthy_keep = np.ones(self.ca_x.size)
+        self.rail_scale = np.sqrt(2.0 / (tp.rail_mass_per_length * L))
+        self.rail_wavenumber = np.pi / L
+        if p.rail_modes is None:
+            self.n_rail = self.max_stable_rail_modes()
+        else:
+            self._set_rail_modes(int(p.rail_modes))
+            omega, ratio = self.stability()
+            if not ratio < self.STABILITY_MARGIN:
+                allowed = self.max_stable_rail_modes()
+                raise ModelError(
+                    f"rail.modes: {p.rail_modes} modes give h*omega_max = {self.h * omega:.3f}, "
+                    f"beyond the stability limit of the explicit method (ratio {ratio:.3f} >= "
+                    f"{self.STABILITY_MARGIN}); "
+                    f"at most {allowed} are stable with h = {self.h:g} s")
+        self._set_rail_modes(self.n_rail)
+        self.omega_max, self.stability_ratio = self.stability()
+        if not self.stability_ratio < self.STABILITY_MARGIN:
+            raise ModelError(f"integration.sampling_rate: h*omega_max = "
+                             f"{self.h * self.omega_max:.3f} is unstable "
+                             f"(ratio {self.stability_ratio:.3f} >= {self.STABILITY_MARGIN})")
+
+        self.n_dof = N_VEHICLE + self.n_rail + geo.slabs * self.n_slab_modes + n_support
+        self.i_rail = N_VEHICLE
+        self.i_slab = N_VEHICLE + self.n_rail
+        self.i_support = self.i_slab + geo.slabs * self.n_slab_modes
+        self.time_s = np.arange(n_samples) / p.integration.sampling_rate
+        self.position_m = self.front_start + self.speed * self.time_s
+
+    # ----------------------------------------------------------------------------- modes
+    def _set_rail_modes(self, n_rail: int) -> None:
+        if n_rail < 1:
+            raise ModelError(f"rail.modes: {n_rail} must be >= 1")
+        tp = self.params.track
+        self.n_rail = n_rail
+        self.rail_omega2 = track.simply_supported_omega2(
+            n_rail, self.geometry.length, tp.rail_youngs_modulus * tp.rail_second_moment,
+            tp.rail_mass_per_length)
+        self.pad_rail_shapes = np.ascontiguousarray(track.rail_mode_shapes(
+            self.pad_x, n_rail, self.geometry.length, tp.rail_mass_per_length))
+
+    def _rail_subsystem_omega_max(self, n_rail: int, load_factor: float) -> float:
+        """Highest frequency of rail + pads (slab held) + the wheels on linearised contact."""
+        self._set_rail_modes(n_rail)
+        tp = self.params.track
+        kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
+        y_w = track.rail_mode_shapes(self.wheel_x[0], n_rail, self.geometry.length,
+                                     tp.rail_mass_per_length)
+        n = n_rail + 4
+        # Rail modes first, then the four wheelsets (tracks rows scaled in _stability).
+        k = np.zeros((n, n))
+        c = np.zeros((n, n))
+        m = np.ones(n)
+        pad_gram = self.pad_rail_shapes.T @ self.pad_rail_shapes
+        k[:n_rail, :n_rail] = (np.diag(self.rail_omega2) + tp.pad_stiffness * pad_gram
+                               + kh * y_w.T @ y_w)
+        c[:n_rail, :n_rail] = tp.pad_damping * pad_gram
+        k[n_rail:, n_rail:] = np.eye(4) * 2 * kh
+        k[:n_rail, n_rail:] = -kh * y_w.T
+        k[n_rail:, :n_rail] = -2 * kh * y_w
+        m[n_rail:] = self.params.vehicle.wheelset_mass
+        return _stability(m, k, c, self.h, vehicle_dofs=np.arange(n_rail, n))[1]
+
+    # Dynamic wheel loads reach a few times the static load; the contact is linearised at
+    # DYNAMIC_LOAD_FACTOR times the static load so that the stability margin covers them.
+    DYNAMIC_LOAD_FACTOR = 3.0
+    # The damping of the top modes is not proportional, so the modal damping ratio behind the
+    # limit is an estimate: on the paper's track the integration diverges between ratios of
+    # 0.91 and 0.98 (230 and 240 rail modes at h = 1e-4 s). Stable means a ratio below this.
+    STABILITY_MARGIN = 0.9
+
+    def max_stable_rail_modes(self) -> int:
+        """The most rail modes for which h * omega_max < 2 (bisection on the rail subsystem)."""
+        limit = self.STABILITY_MARGIN  # stability ratio, see stability()
+        lo, hi = 1, 8
+        while self._rail_subsystem_omega_max(hi, self.DYNAMIC_LOAD_FACTOR) < limit:
+            lo, hi = hi, hi * 2
+            if hi > 4096:
+                break
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if self._rail_subsystem_omega_max(mid, self.DYNAMIC_LOAD_FACTOR) < limit:
+                lo = mid
+            else:
+                hi = mid
+        if self._rail_subsystem_omega_max(lo, self.DYNAMIC_LOAD_FACTOR) >= limit:
+            raise ModelError("integration.sampling_rate: no rail mode count is stable")
+        self._set_rail_modes(lo)
+        return lo
+
+    # ----------------------------------------------------------------------- matrices
+    def track_operators(self) -> tuple[np.ndarray, np.ndarray]:
+        """P (pads x n_dof): pad compression; Q (CA points x n_dof): mortar compression."""
+        n_dof = N_VEHICLE + self.n_rail + self.geometry.slabs * self.n_slab_modes + self.n_support
+        i_slab = N_VEHICLE + self.n_rail
+        i_support = i_slab + self.geometry.slabs * self.n_slab_modes
+        nm = self.n_slab_modes
+        P = np.zeros((self.pad_x.size, n_dof))
+        P[:, N_VEHICLE:i_slab] = self.pad_rail_shapes
+        for i, s in enumerate(self.pad_slab):
+            P[i, i_slab + s * nm: i_slab + (s + 1) * nm] = -self.pad_slab_shapes[i]
+        Q = np.zeros((self.ca_x.size, n_dof))
+        for c, s in enumerate(self.ca_slab):
+            Q[c, i_slab + s * nm: i_slab + (s + 1) * nm] = self.ca_slab_shapes[c]
+        Q[:, i_support:] = -self.ca_support_shapes
+        return P, Q
+
+    def linear_matrices(self, damage: np.ndarray | None = None):
+        """Mass diagonal, stiffness and damping of the model without the contact (dense)."""
+        keep = self._keep(damage)[0]
+        P, Q = self.track_operators()
+        n_dof = P.shape[1]
+        tp = self.params.track
+        mass = np.ones(n_dof)
+        mass[:N_VEHICLE] = self.vehicle_mass
+        K = np.zeros((n_dof, n_dof))
+        C = np.zeros((n_dof, n_dof))
+        K[:N_VEHICLE, :N_VEHICLE] = self.vehicle_k
+        C[:N_VEHICLE, :N_VEHICLE] = self.vehicle_c
+        i_slab = N_VEHICLE + self.n_rail
+        i_support = i_slab + self.geometry.slabs * self.n_slab_modes
+        diag = np.concatenate([self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs),
+                               self.support_omega2])
+        K[N_VEHICLE:, N_VEHICLE:] += np.diag(diag)
+        C[i_support:, i_support:] += np.diag(self.support_damping)
+        K += tp.pad_stiffness * P.T @ P + (Q.T * (keep * self.ca_k)) @ Q
+        C += tp.pad_damping * P.T @ P + (Q.T * (keep * self.ca_c)) @ Q
+        return mass, K, C
+
+    def stability(self, damage: np.ndarray | None = None) -> tuple[float, float]:
+        """(omega_max in rad/s, stability ratio) of the linearised coupled system.
+
+        The ratio is the largest h*omega_i / Omega_lim(zeta_i) over the top modes, where
+        Omega_lim(zeta) is the limit of Zhai's method for a mode with damping ratio zeta
+        (2 when undamped, lower with damping); the integration is stable for a ratio < 1.
+        """
+        mass, K, C = self.linear_matrices(damage)
+        kc, _ = self._contact_tangent(self.DYNAMIC_LOAD_FACTOR)
+        return _stability(mass, K + kc, C, self.h)
+
+    def _contact_tangent(self, load_factor: float = 1.0, step: int = 0):
+        """Tangent stiffness of the four contacts (n_dof x n_dof) at a uniform load."""
+        tp = self.params.track
+        n_dof = N_VEHICLE + self.n_rail + self.geometry.slabs * self.n_slab_modes + self.n_support
+        kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
+        yw = track.rail_mode_shapes(self.wheel_x[step], self.n_rail, self.geometry.length,
+                                    tp.rail_mass_per_length)
+        K = np.zeros((n_dof, n_dof))
+        for j in range(4):
+            b = np.zeros(n_dof)  # d(compression)/dX
+            b[6 + j] = 1.0
+            b[N_VEHICLE:N_VEHICLE + self.n_rail] = -yw[j]
+            g = np.zeros(n_dof)  # d(force)/d(compression): -2 on the wheelset, +Y on the rail
+            g[6 + j] = 2.0
+            g[N_VEHICLE:N_VEHICLE + self.n_rail] = -yw[j]
+            K += kh * np.outer(g, b)
+        return K, yw
+
+    # ----------------------------------------------------------------------- damage
+    def _keep(self, damage) -> np.ndarray:
+        """(batch, CA points) attached fraction 1 - d of each point's unit."""
+        if damage is None:
+            return self._healthy_keep[None, :].copy()
+        d = np.atleast_2d(np.asarray(damage, dtype=float))
+        if d.shape[1] != self.geometry.n_units:
+            raise ModelError(f"damage: {d.shape[1]} values given, the model has "
+                             f"{self.geometry.n_units} units")
+        if not np.all(np.isfinite(d)) or d.min() < 0 or d.max() > 1:
+            raise ModelError("damage: every degree d must be in [0, 1]")
+        return np.ascontiguousarray(1.0 - d[:, self.ca_unit])
+
+    # ----------------------------------------------------------------------- statics
+    def static_state(self, damage: np.ndarray | None = None) -> SimulationState:
+        """Static equilibrium at t = 0 (the car standing at its start, profile included)."""
+        keep = self._keep(damage)
+        n_batch = keep.shape[0]
+        X = np.zeros((n_batch, self.n_dof))
+        for b in range(n_batch):
+            X[b] = self._static_solution(1.0 - keep[b][:: self.params.track.ca_points_per_unit])
+        state = SimulationState(X, np.zeros_like(X), np.zeros_like(X), np.zeros_like(X), 0, True,
+                                np.zeros((n_batch, 4)))
+        self._evaluate(state, keep)
+        state.A_prev[:] = state.A
+        return state
+
+    def _static_solution(self, unit_damage: np.ndarray) -> np.ndarray:
+        """Static equilibrium, condensed onto the four contact forces.
+
+        The contact is split into its tangent at the static wheel load, which goes into the
+        (then non-singular) stiffness matrix, and the remainder q_j = p_j - k_H dz_j, a 4-vector
+        found by Newton's method; the linear part is solved once with one LU factorisation.
+        """
+        from scipy.linalg import lu_factor, lu_solve
+
+        _, K, _ = self.linear_matrices(unit_damage)
+        kt, yw = self._contact_tangent(1.0)
+        kh = contact.hertz_tangent_stiffness(self.static_wheel_load, self.hertz_g)
+        fg = np.zeros(self.n_dof)
+        fg[:N_VEHICLE] = self.vehicle_gravity
+        rail = slice(N_VEHICLE, N_VEHICLE + self.n_rail)
+        b = np.zeros((4, self.n_dof))  # compression dz_j = b_j . X - z0_j
+        g = np.zeros((self.n_dof, 4))  # generalised force of a unit contact force p_j
+        for j in range(4):
+            b[j, 6 + j] = 1.0
+            b[j, rail] = -yw[j]
+            g[6 + j, j] = -2.0
+            g[rail, j] = yw[j]
+        z0 = self.wheel_irregularity[0]
+        # K X = fg + g p  with p = k_H dz + q   =>   (K - k_H g b) X = fg - k_H g z0 + g q
+        lu = lu_factor(K - kh * g @ b)
+        x_g = lu_solve(lu, fg - kh * g @ z0)
+        x_q = lu_solve(lu, g)
+        dz_g = b @ x_g - z0
+        D = b @ x_q
+        q = np.zeros(4)
+        for _ in range(100):
+            dz = dz_g + D @ q
+            p = contact.hertz_force(dz, self.hertz_g)
+            r = p - kh * dz - q
+            dp = np.where(dz > 0, 1.5 * np.sqrt(np.maximum(dz, 0)) / self.hertz_g**1.5, 0.0)
+            J = (dp - kh)[:, None] * D - np.eye(4)
+            step = np.linalg.solve(J, -r)
+            q = q + step
+            if np.max(np.abs(step)) <= 1e-12 * self.static_wheel_load:
+                break
+        else:  # pragma: no cover - the contact problem is smooth and convex
+            raise ModelError("static equilibrium: the contact iteration did not converge")
+        return x_g + x_q @ q
+
+    # ----------------------------------------------------------------------- dynamics
+    def _kernel_args(self):
+        tp = self.params.track
+        return (
+            self.wheel_x, self.wheel_irregularity,
+            self.vehicle_mass, self.vehicle_k, self.vehicle_c, self.vehicle_gravity,
+            self.rail_omega2, self.rail_scale, self.rail_wavenumber, self.pad_rail_shapes,
+            tp.pad_stiffness, tp.pad_damping, self.pad_slab, self.pad_slab_shapes,
+            self.slab_omega2, self.n_slab_modes, self.ca_slab, self.ca_slab_shapes,
+            self.ca_k, self.ca_c, self.support_omega2, self.support_damping,
+            self.ca_support_shapes, self.hertz_g,
+        )
+
+    def _work(self, n_batch: int):
+        return (np.zeros((4, self.n_rail)), np.zeros((n_batch, self.n_rail)),
+                np.zeros((n_batch, self.n_support)))
+
+    def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
+        """Accelerations and contact forces of a state at its own step (in place)."""
+        integration.accelerations(state.X, state.V, state.A, state.contact, state.step, keep,
+                                  *self._kernel_args(), *self._work(state.batch_size))
+
+    def accelerations_at(self, X: np.ndarray, V: np.ndarray, step: int,
+                         damage: np.ndarray | None = None) -> np.ndarray:
+        """M^-1 F(X, V) at a time step, for one state vector (used by reference solvers)."""
+        X2 = np.ascontiguousarray(np.atleast_2d(X), dtype=float)
+        V2 = np.ascontiguousarray(np.atleast_2d(V), dtype=float)
+        A = np.zeros_like(X2)
+        integration.accelerations(X2, V2, A, np.zeros((X2.shape[0], 4)), step, self._keep(damage),
+                                  *self._kernel_args(), *self._work(X2.shape[0]))
+        return A
+
+    def simulate(
+        self,
+        damage: np.ndarray | None = None,
+        state: SimulationState | None = None,
+        n_samples: int | None = None,
+    ) -> SimulationResult:
+        """Simulate a batch of damage vectors (batch x n_units, degrees in [0, 1]).
+
+        From ``state`` (resumed; it is not modified) or from static equilibrium, for
+        ``n_samples`` output samples (default: to the end of the pass). The result's signals
+        hold the samples after the starting one; ``simulate()`` from static equilibrium
+        prepends the starting sample so that the signal covers the whole pass.
+        """
+        keep = self._keep(damage)
+        from_static = state is None
+        if from_static:
+            state = self.static_state(damage)
+        else:
+            state = state.copy()
+            if state.batch_size != keep.shape[0]:
+                if keep.shape[0] == 1:
+                    keep = np.repeat(keep, state.batch_size, axis=0)
+                else:
+                    raise ModelError("damage: the batch size differs from the state's")
+        if state.step % self.record_every:
+            raise ModelError("state: a state must sit on an output sample")
+        first_sample = state.step // self.record_every
+        remaining = self.n_samples - 1 - first_sample
+        if n_samples is None:
+            n_samples = remaining
+        if n_samples < 0 or n_samples > remaining:
+            raise ModelError(f"n_samples: {n_samples} is outside 0..{remaining}")
+        n_batch = keep.shape[0]
+        acc = np.zeros((n_batch, n_samples))
+        force = np.zeros((n_batch, n_samples, 4))
+        initial_acc = state.A[:, 6].copy()
+        initial_force = state.contact.copy()
+        n_steps = n_samples * self.record_every
+        ip = self.params.integration
+        first = integration.zhai_run(
+            state.X, state.V, state.A, state.A_prev, state.contact, state.first_step,
+            state.step, n_steps, self.h, ip.psi, ip.phi, self.record_every, acc, force, keep,
+            *self._kernel_args(), *self._work(n_batch),
+        )
+        state.step += n_steps
+        state.first_step = bool(first) and n_steps == 0
+        samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)
+        if from_static:
+            samples = np.concatenate([[first_sample], samples])
+            acc = np.concatenate([initial_acc[:, None], acc], axis=1)
+            force = np.concatenate([initial_force[:, None, :], force], axis=1)
+        return SimulationResult(self.time_s[samples], self.position_m[samples], acc, force,
+                                state)
