@@ -8,8 +8,9 @@ with psi = phi = 1/2, and psi = phi = 0 on the first step. Stable for h * omega_
 
 The force evaluation is written out for the modal vehicle–slab-track model (all track modes
 are mass-normalised, so M is the identity there) and for a whole batch of damage vectors at
-once: every loop over a large coupling matrix walks its rows once and applies each row to all
-batch members while it is in cache. No allocation happens inside the time-step loop.
+once: the state is stored DOF-major (n_dof x batch), so the four large modal couplings are
+matrix products over the whole batch, done by BLAS; everything else is a loop over
+contiguous memory. No allocation happens inside the time-step loop.
 """
 
 from __future__ import annotations
@@ -23,23 +24,51 @@ N_VEHICLE = 10
 
 
 @njit(cache=True, fastmath=True, nogil=True)
+def _matmul(a, b, out):  # pragma: no cover - compiled
+    """out = a @ b without allocation; a single column goes to BLAS gemv, not gemm."""
+    if b.shape[1] == 1:
+        np.dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
+    else:
+        np.dot(a, b, out)
+
+
+@njit(cache=True, fastmath=True, nogil=True)
 def accelerations(
     X, V, A, contact, step, keep,
     wheel_x, irregularity,
     vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_k, pad_c,
+    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t, pad_k, pad_c,
     pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
-    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping, ca_support_shapes,
-    hertz_g, sin_table, work_rail, work_support,
+    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
+    support_shapes, support_shapes_t, hertz_g,
+    sin_table, work_rail, work_pad, work_support, work_ca,
 ):  # pragma: no cover - compiled
-    """Fill A (batch x n_dof) and contact (batch x 4) from X, V at time step ``step``."""
-    n_batch = X.shape[0]
+    """Fill A and contact from X, V at time step ``step``.
+
+    Layout: DOF-major, batch-minor. X, V, A are (n_dof x batch), contact (4 x batch), keep
+    (CA points x batch). The four large couplings (rail modes <-> pads, support modes <-> mortar
+    points) are matrix products over the whole batch (BLAS); the work arrays are scratch:
+    work_rail (rail modes x batch), work_pad (pads x batch), work_support (support modes x
+    batch), work_ca (CA points x batch).
+    """
+    n_batch = X.shape[1]
     n_rail = rail_omega2.shape[0]
     n_support = support_omega2.shape[0]
-    n_slabs_modes = (X.shape[1] - N_VEHICLE - n_rail - n_support)
+    n_pads = pad_rail_shapes.shape[0]
+    n_ca = support_shapes.shape[0]
+    n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
     i_rail = N_VEHICLE
     i_slab = N_VEHICLE + n_rail
     i_support = i_slab + n_slabs_modes
+    q_rail = X[i_rail:i_slab]
+    v_rail = V[i_rail:i_slab]
+    a_rail = A[i_rail:i_slab]
+    q_slab = X[i_slab:i_support]
+    v_slab = V[i_slab:i_support]
+    a_slab = A[i_slab:i_support]
+    q_sup = X[i_support:]
+    v_sup = V[i_support:]
+    a_sup = A[i_support:]
 
     # Rail mode shapes at the four wheels: sin(k theta) by the Chebyshev recurrence.
     for j in range(4):
@@ -53,68 +82,81 @@ def accelerations(
             s_prev = s_curr
             s_curr = s_next
 
-    for b in range(n_batch):
-        # Hertz contact, loss of contact allowed.
-        for j in range(4):
-            w_rail = 0.0
-            for k in range(n_rail):
-                w_rail += sin_table[j, k] * X[b, i_rail + k]
-            dz = X[b, 6 + j] - w_rail - irregularity[step, j]
-            contact[b, j] = (dz / hertz_g) ** 1.5 if dz > 0.0 else 0.0
-        # Vehicle: gravity, suspension, two wheel loads per wheelset.
-        for i in range(N_VEHICLE):
+    # Hertz contact, loss of contact allowed.
+    for j in range(4):
+        for b in range(n_batch):
+            contact[j, b] = 0.0
+        for k in range(n_rail):
+            y = sin_table[j, k]
+            for b in range(n_batch):
+                contact[j, b] += y * q_rail[k, b]
+        for b in range(n_batch):
+            dz = X[6 + j, b] - contact[j, b] - irregularity[step, j]
+            contact[j, b] = (dz / hertz_g) ** 1.5 if dz > 0.0 else 0.0
+
+    # Vehicle: gravity, suspension, two wheel loads per wheelset.
+    for i in range(N_VEHICLE):
+        for b in range(n_batch):
             f = vehicle_gravity[i]
             for m in range(N_VEHICLE):
-                f -= vehicle_k[i, m] * X[b, m] + vehicle_c[i, m] * V[b, m]
+                f -= vehicle_k[i, m] * X[m, b] + vehicle_c[i, m] * V[m, b]
             if i >= 6:
-                f -= 2.0 * contact[b, i - 6]
-            A[b, i] = f / vehicle_mass[i]
-        # Free modal terms and the wheel loads on the rail.
-        for k in range(n_rail):
-            f = -rail_omega2[k] * X[b, i_rail + k]
+                f -= 2.0 * contact[i - 6, b]
+            A[i, b] = f / vehicle_mass[i]
+
+    # Free modal terms, and the wheel loads on the rail.
+    for k in range(n_rail):
+        w2 = rail_omega2[k]
+        for b in range(n_batch):
+            f = -w2 * q_rail[k, b]
             for j in range(4):
-                f += contact[b, j] * sin_table[j, k]
-            A[b, i_rail + k] = f
-            work_rail[b, k] = pad_k * X[b, i_rail + k] + pad_c * V[b, i_rail + k]
-        for q in range(n_slabs_modes):
-            A[b, i_slab + q] = -slab_omega2[q % n_slab_modes] * X[b, i_slab + q]
-        for k in range(n_support):
-            A[b, i_support + k] = (
-                -support_omega2[k] * X[b, i_support + k] - support_damping[k] * V[b, i_support + k]
-            )
-            work_support[b, k] = ca_k * X[b, i_support + k] + ca_c * V[b, i_support + k]
+                f += contact[j, b] * sin_table[j, k]
+            a_rail[k, b] = f
+            work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
+    for q in range(n_slabs_modes):
+        w2 = slab_omega2[q % n_slab_modes]
+        for b in range(n_batch):
+            a_slab[q, b] = -w2 * q_slab[q, b]
+    for k in range(n_support):
+        w2 = support_omega2[k]
+        dk = support_damping[k]
+        for b in range(n_batch):
+            a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
+            work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
 
     # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab).
-    for i in range(pad_rail_shapes.shape[0]):
-        s0 = i_slab + pad_slab[i] * n_slab_modes
+    _matmul(pad_rail_shapes, work_rail, work_pad)
+    for i in range(n_pads):
+        s0 = pad_slab[i] * n_slab_modes
+        for m in range(n_slab_modes):
+            phi = pad_slab_shapes[i, m]
+            for b in range(n_batch):
+                work_pad[i, b] -= phi * (pad_k * q_slab[s0 + m, b] + pad_c * v_slab[s0 + m, b])
+        for m in range(n_slab_modes):
+            phi = pad_slab_shapes[i, m]
+            for b in range(n_batch):
+                a_slab[s0 + m, b] += phi * work_pad[i, b]
+    _matmul(pad_rail_shapes_t, work_pad, work_rail)
+    for k in range(n_rail):
         for b in range(n_batch):
-            f = 0.0
-            for k in range(n_rail):
-                f += pad_rail_shapes[i, k] * work_rail[b, k]
-            for m in range(n_slab_modes):
-                f -= pad_slab_shapes[i, m] * (pad_k * X[b, s0 + m] + pad_c * V[b, s0 + m])
-            for k in range(n_rail):
-                A[b, i_rail + k] -= f * pad_rail_shapes[i, k]
-            for m in range(n_slab_modes):
-                A[b, s0 + m] += f * pad_slab_shapes[i, m]
+            a_rail[k, b] -= work_rail[k, b]
 
-    # CA mortar points: compression force (1 - d) [k (w_slab - w_support) + c (...)].
-    for c in range(ca_support_shapes.shape[0]):
-        s0 = i_slab + ca_slab[c] * n_slab_modes
+    # CA mortar: compression force (1 - d) [k (w_slab - w_support) + c (...)] per point.
+    _matmul(support_shapes, work_support, work_ca)
+    for c in range(n_ca):
+        s0 = ca_slab[c] * n_slab_modes
         for b in range(n_batch):
-            kept = keep[b, c]
-            if kept == 0.0:
-                continue
-            f = 0.0
+            f = -work_ca[c, b]
             for m in range(n_slab_modes):
-                f += ca_slab_shapes[c, m] * (ca_k * X[b, s0 + m] + ca_c * V[b, s0 + m])
-            for k in range(n_support):
-                f -= ca_support_shapes[c, k] * work_support[b, k]
-            f *= kept
+                f += ca_slab_shapes[c, m] * (ca_k * q_slab[s0 + m, b] + ca_c * v_slab[s0 + m, b])
+            f *= keep[c, b]
+            work_ca[c, b] = f
             for m in range(n_slab_modes):
-                A[b, s0 + m] -= f * ca_slab_shapes[c, m]
-            for k in range(n_support):
-                A[b, i_support + k] += f * ca_support_shapes[c, k]
+                a_slab[s0 + m, b] -= f * ca_slab_shapes[c, m]
+    _matmul(support_shapes_t, work_ca, work_support)
+    for k in range(n_support):
+        for b in range(n_batch):
+            a_sup[k, b] += work_support[k, b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -123,19 +165,19 @@ def zhai_run(
     record_every, out_wheel_acc, out_contact, keep,
     wheel_x, irregularity,
     vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_k, pad_c,
+    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t, pad_k, pad_c,
     pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
-    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping, ca_support_shapes,
-    hertz_g, sin_table, work_rail, work_support,
+    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
+    support_shapes, support_shapes_t, hertz_g,
+    sin_table, work_rail, work_pad, work_support, work_ca,
 ):  # pragma: no cover - compiled
-    """Advance the batch state (X, V, A, A_prev) by n_steps from time step step0.
+    """Advance the batch state (X, V, A, A_prev; n_dof x batch) by n_steps from step0.
 
-    Every ``record_every`` steps the front-wheel acceleration and the four contact forces are
-    written to out_wheel_acc[:, r] and out_contact[:, r, :], r counting from 0 for the first
-    recorded step after step0. Returns True if the first step is still to come (never after a
-    run of at least one step); the caller keeps it with the state.
+    At every global step index that is a multiple of ``record_every`` the front-wheel
+    acceleration and the four contact forces are written to out_wheel_acc[r, :] and
+    out_contact[r, :, :] (r = 0, 1, ...). Returns the first-step flag to keep with the state.
     """
-    n_batch, n_dof = X.shape
+    n_dof, n_batch = X.shape
     h2 = h * h
     r = 0
     for n in range(n_steps):
@@ -143,27 +185,31 @@ def zhai_run(
             ps, ph = 0.0, 0.0
         else:
             ps, ph = psi, phi
-        for b in range(n_batch):
-            for i in range(n_dof):
-                a = A[b, i]
-                ap = A_prev[b, i]
-                X[b, i] += V[b, i] * h + (0.5 + ps) * a * h2 - ps * ap * h2
-                V[b, i] += (1.0 + ph) * a * h - ph * ap * h
-                A_prev[b, i] = a
+        c_a = (0.5 + ps) * h2
+        c_ap = ps * h2
+        d_a = (1.0 + ph) * h
+        d_ap = ph * h
+        for i in range(n_dof):
+            for b in range(n_batch):
+                ai = A[i, b]
+                X[i, b] += V[i, b] * h + c_a * ai - c_ap * A_prev[i, b]
+                V[i, b] += d_a * ai - d_ap * A_prev[i, b]
+                A_prev[i, b] = ai
         first_step = False
         step = step0 + n + 1
         accelerations(
             X, V, A, contact, step, keep, wheel_x, irregularity,
             vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-            rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_k, pad_c,
-            pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
+            rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t,
+            pad_k, pad_c, pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
             ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
-            ca_support_shapes, hertz_g, sin_table, work_rail, work_support,
+            support_shapes, support_shapes_t, hertz_g,
+            sin_table, work_rail, work_pad, work_support, work_ca,
         )
         if step % record_every == 0:
             for b in range(n_batch):
-                out_wheel_acc[b, r] = A[b, 6]
+                out_wheel_acc[r, b] = A[6, b]
                 for j in range(4):
-                    out_contact[b, r, j] = contact[b, j]
+                    out_contact[r, b, j] = contact[j, b]
             r += 1
     return first_step

@@ -165,6 +165,11 @@ def _stability(mass, K, C, h, n_top: int = 12, vehicle_dofs=None) -> tuple[float
     return float(omega[-1]), float(ratio)
 
 
+def _dof_major(a: np.ndarray) -> np.ndarray:
+    """(batch x n) -> a C-contiguous (n x batch) copy, the integrator's layout."""
+    return np.ascontiguousarray(np.asarray(a, dtype=float).T)
+
+
 class CoupledModel:
     """Vehicle (10 DOF) on one rail of a slab track, at constant speed over a rail profile."""
 
@@ -262,6 +267,7 @@ class CoupledModel:
         self.support_damping = np.full(n_support, tp.subgrade_damping_per_length / rho_b)
         self.ca_support_shapes = np.ascontiguousarray(
             track.rail_mode_shapes(self.ca_x, n_support, L, rho_b))
+        self.support_shapes_t = np.ascontiguousarray(self.ca_support_shapes.T)
 
         self.n_support = n_support
         self._healthy_keep = np.ones(self.ca_x.size)
@@ -304,6 +310,7 @@ class CoupledModel:
             tp.rail_mass_per_length)
         self.pad_rail_shapes = np.ascontiguousarray(track.rail_mode_shapes(
             self.pad_x, n_rail, self.geometry.length, tp.rail_mass_per_length))
+        self.pad_rail_shapes_t = np.ascontiguousarray(self.pad_rail_shapes.T)
 
     def _rail_subsystem_omega_max(self, n_rail: int, load_factor: float) -> float:
         """Highest frequency of rail + pads (slab held) + the wheels on linearised contact."""
@@ -500,30 +507,40 @@ class CoupledModel:
             self.wheel_x, self.wheel_irregularity,
             self.vehicle_mass, self.vehicle_k, self.vehicle_c, self.vehicle_gravity,
             self.rail_omega2, self.rail_scale, self.rail_wavenumber, self.pad_rail_shapes,
-            tp.pad_stiffness, tp.pad_damping, self.pad_slab, self.pad_slab_shapes,
+            self.pad_rail_shapes_t, tp.pad_stiffness, tp.pad_damping, self.pad_slab, self.pad_slab_shapes,
             self.slab_omega2, self.n_slab_modes, self.ca_slab, self.ca_slab_shapes,
             self.ca_k, self.ca_c, self.support_omega2, self.support_damping,
-            self.ca_support_shapes, self.hertz_g,
+            self.ca_support_shapes, self.support_shapes_t, self.hertz_g,
         )
 
     def _work(self, n_batch: int):
-        return (np.zeros((4, self.n_rail)), np.zeros((n_batch, self.n_rail)),
-                np.zeros((n_batch, self.n_support)))
+        return (np.zeros((4, self.n_rail)), np.zeros((self.n_rail, n_batch)),
+                np.zeros((self.pad_x.size, n_batch)), np.zeros((self.n_support, n_batch)),
+                np.zeros((self.ca_x.size, n_batch)))
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
-        integration.accelerations(state.X, state.V, state.A, state.contact, state.step, keep,
+        X, V = _dof_major(state.X), _dof_major(state.V)
+        A = np.zeros_like(X)
+        contact_t = np.zeros((4, state.batch_size))
+        integration.accelerations(X, V, A, contact_t, state.step, _dof_major(keep),
                                   *self._kernel_args(), *self._work(state.batch_size))
+        state.A[:] = A.T
+        state.contact[:] = contact_t.T
 
     def accelerations_at(self, X: np.ndarray, V: np.ndarray, step: int,
                          damage: np.ndarray | None = None) -> np.ndarray:
         """M^-1 F(X, V) at a time step, for one state vector (used by reference solvers)."""
-        X2 = np.ascontiguousarray(np.atleast_2d(X), dtype=float)
-        V2 = np.ascontiguousarray(np.atleast_2d(V), dtype=float)
+        X2 = _dof_major(np.atleast_2d(np.asarray(X, dtype=float)))
+        V2 = _dof_major(np.atleast_2d(np.asarray(V, dtype=float)))
         A = np.zeros_like(X2)
-        integration.accelerations(X2, V2, A, np.zeros((X2.shape[0], 4)), step, self._keep(damage),
-                                  *self._kernel_args(), *self._work(X2.shape[0]))
-        return A
+        n_batch = X2.shape[1]
+        keep = self._keep(damage)
+        if keep.shape[0] != n_batch:
+            keep = np.repeat(keep, n_batch, axis=0)
+        integration.accelerations(X2, V2, A, np.zeros((4, n_batch)), step, _dof_major(keep),
+                                  *self._kernel_args(), *self._work(n_batch))
+        return A.T.copy()
 
     def simulate(
         self,
@@ -558,17 +575,23 @@ class CoupledModel:
         if n_samples < 0 or n_samples > remaining:
             raise ModelError(f"n_samples: {n_samples} is outside 0..{remaining}")
         n_batch = keep.shape[0]
-        acc = np.zeros((n_batch, n_samples))
-        force = np.zeros((n_batch, n_samples, 4))
+        acc = np.zeros((n_samples, n_batch))
+        force = np.zeros((n_samples, n_batch, 4))
         initial_acc = state.A[:, 6].copy()
         initial_force = state.contact.copy()
         n_steps = n_samples * self.record_every
         ip = self.params.integration
+        X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
+        contact_t = _dof_major(state.contact)
         first = integration.zhai_run(
-            state.X, state.V, state.A, state.A_prev, state.contact, state.first_step,
-            state.step, n_steps, self.h, ip.psi, ip.phi, self.record_every, acc, force, keep,
+            X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps, self.h, ip.psi,
+            ip.phi, self.record_every, acc, force, _dof_major(keep),
             *self._kernel_args(), *self._work(n_batch),
         )
+        state.X, state.V, state.A, state.A_prev = X.T.copy(), V.T.copy(), A.T.copy(), A_prev.T.copy()
+        state.contact = contact_t.T.copy()
+        acc = acc.T
+        force = force.transpose(1, 0, 2)
         state.step += n_steps
         state.first_step = bool(first) and n_steps == 0
         samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)

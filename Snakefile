@@ -1,0 +1,50 @@
+# The CMDEA study of Shi et al., Shock and Vibration 2019, 4281514, from one command:
+#
+#   irregularity sample (spectrum, seed) -> simulated pass (scenario) -> measurement noise
+#   (level, seed) -> estimation (method, GA seed) -> metrics -> figures and tables
+#
+#   snakemake --cores 2                                  # everything (config/config.yaml)
+#   snakemake --cores 2 scenario_noise5                  # one scenario
+#   snakemake --cores 2 --configfile config/ci.yaml      # the short CI study
+#   snakemake --report results/report.html               # every figure with its caption
+#
+# A --configfile replaces config/config.yaml as a whole (it must be complete, the schema names
+# what is missing); --config key=value changes single entries of either.
+
+from snakemake.utils import min_version, validate
+
+min_version("9.0")
+
+
+if not workflow.overwrite_configfiles:
+    workflow.configfile("config/config.yaml")
+
+
+validate(config, "workflow/schemas/config.schema.yaml")
+
+
+report: "workflow/report/workflow.rst"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/estimate.smk"
+include: "workflow/rules/figures.smk"
+include: "workflow/rules/summary.smk"
+
+
+rule all:
+    default_target: True
+    localrule: True
+    input:
+        all_targets(),
+
+
+for _name in SCENARIOS:
+
+    rule:
+        name:
+            f"scenario_{_name}"
+        localrule: True
+        input:
+            scenario_targets(_name),

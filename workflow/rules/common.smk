@@ -1,0 +1,183 @@
+# Scenario grid, seeds, file names and the list of the paper's figures, from the validated
+# config. Every other rule file uses the names defined here.
+
+import re
+from pathlib import Path
+
+from snakemake.exceptions import WorkflowError
+
+RESULTS = config["results"].rstrip("/")
+SCENARIOS = config["scenarios"]
+MODEL_CONFIG = config["model_config"]
+GA_SEEDS = list(
+    range(config["ga"]["first_seed"], config["ga"]["first_seed"] + config["ga"]["seeds"])
+)
+# The paper's CMDEA first, then ours, then the paper's baseline GA.
+METHOD_ORDER = ("improved", "refined", "regular")
+SCRIPTS = Path(workflow.basedir) / "workflow" / "scripts"
+
+
+def _alternatives(names) -> str:
+    """A regular expression matching exactly one of ``names`` (nothing if there is none)."""
+    names = sorted(names, key=len, reverse=True)
+    return "|".join(re.escape(n) for n in names) if names else "(?!)"
+
+
+wildcard_constraints:
+    scenario=_alternatives(SCENARIOS),
+    method="improved|regular|refined",
+    spectrum="china|german-low|german-high|none",
+    seed=r"\d+",
+
+
+# ---------------------------------------------------------------------- checks beyond the schema
+def _check_config() -> None:
+    """Cross-references the schema cannot express; a WorkflowError names the key."""
+    figures = config["figures"]
+    if figures["signal"] is not None and figures["signal"] not in SCENARIOS:
+        raise WorkflowError(
+            f"figures.signal: {figures['signal']!r} is not a scenario "
+            f"(scenarios: {', '.join(SCENARIOS)})"
+        )
+    for key in ("speeds", "spectra", "noise"):
+        for name in figures[key]:
+            if name not in SCENARIOS:
+                raise WorkflowError(
+                    f"figures.{key}: {name!r} is not a scenario "
+                    f"(scenarios: {', '.join(SCENARIOS)})"
+                )
+    if not Path(MODEL_CONFIG).is_file():
+        raise WorkflowError(f"model_config: {MODEL_CONFIG} does not exist")
+    try:
+        from cmdea.config import load_config, model_parameters
+        from cmdea.disengagement import parse_damage_spec
+    except ImportError:  # the package is checked again by every job
+        return
+    try:
+        n_estimated = model_parameters(load_config(MODEL_CONFIG)).geometry.n_estimated
+    except ValueError as exc:
+        raise WorkflowError(f"model_config: {MODEL_CONFIG}: {exc}") from None
+    specs = {"damage": config["damage"]}
+    specs.update(
+        {f"scenarios.{n}.damage": s["damage"] for n, s in SCENARIOS.items() if "damage" in s}
+    )
+    for key, spec in specs.items():
+        try:
+            parse_damage_spec(spec, n_estimated)
+        except ValueError as exc:
+            raise WorkflowError(
+                f"{key}: {exc} ({MODEL_CONFIG} has {n_estimated} estimated units)"
+            ) from None
+
+
+_check_config()
+
+
+# ---------------------------------------------------------------------------- scenario values
+def scenario_value(key: str):
+    """An input/params function returning ``key`` of the scenario wildcard's config entry."""
+
+    def value(wildcards):
+        return SCENARIOS[wildcards.scenario][key]
+
+    return value
+
+
+def damage_spec(name: str) -> str:
+    """The scenario's damage (its own, or the top-level one), without blanks."""
+    return re.sub(r"\s+", "", SCENARIOS[name].get("damage", config["damage"]))
+
+
+def paper_E(name: str, method: str) -> float | None:
+    """The paper's E for the scenario and method; the refined estimator takes CMDEA's."""
+    values = SCENARIOS[name].get("paper_E", {})
+    if method in values:
+        return values[method]
+    if method == "refined":
+        return values.get("improved")
+    return None
+
+
+def methods_of(name: str) -> list[str]:
+    return [m for m in METHOD_ORDER if m in SCENARIOS[name]["methods"]]
+
+
+# -------------------------------------------------------------------------------- file names
+def irregularity_file(name: str) -> str:
+    spectrum = SCENARIOS[name]["spectrum"]
+    return f"{RESULTS}/irregularity/{spectrum}_seed{config['irregularity_seed']}.h5"
+
+
+def measured_file(name: str) -> str:
+    """What the estimator reads: the noisy signal, or the clean one when the level is 0."""
+    if SCENARIOS[name]["noise_level"] > 0:
+        return f"{RESULTS}/noise/{name}.h5"
+    return f"{RESULTS}/simulate/{name}.h5"
+
+
+def estimate_files(name: str, method: str) -> list[str]:
+    return [f"{RESULTS}/estimate/{name}/{method}_seed{s}.h5" for s in GA_SEEDS]
+
+
+def metrics_file(name: str, method: str) -> str:
+    return f"{RESULTS}/metrics/{name}/{method}.json"
+
+
+def scenario_figure(name: str, method: str) -> str:
+    return f"{RESULTS}/figures/scenarios/{name}_{method}.png"
+
+
+# ------------------------------------------------------------------------ the paper's figures
+def _figure_name(base: str, method: str) -> str:
+    """fig8 for the paper's CMDEA, fig8_refined / fig8_regular for the others."""
+    return base if method == "improved" else f"{base}_{method}"
+
+
+def _common_methods(names: list[str]) -> list[str]:
+    return [m for m in METHOD_ORDER if all(m in SCENARIOS[n]["methods"] for n in names)]
+
+
+def _figures() -> tuple[dict, dict, list[str]]:
+    """{name: (scenario, method)} of Fig. 7a, {name: ([scenarios], method)} of Fig. 7b-10,
+    and the names of the single figures (Fig. 4, Fig. 5) the config asks for."""
+    figures = config["figures"]
+    convergence, estimates, single = {}, {}, []
+    signal = figures["signal"]
+    if signal is not None:
+        single += ["fig4", "fig5"]
+        for method in methods_of(signal):
+            convergence[_figure_name("fig7a", method)] = (signal, method)
+            estimates[_figure_name("fig7b", method)] = ([signal], method)
+    for base, key in (("fig8", "speeds"), ("fig9", "spectra"), ("fig10", "noise")):
+        names = list(figures[key])
+        if names:
+            for method in _common_methods(names):
+                estimates[_figure_name(base, method)] = (names, method)
+    return convergence, estimates, single
+
+
+CONVERGENCE_FIGURES, ESTIMATE_FIGURES, SINGLE_FIGURES = _figures()
+PAPER_FIGURES = SINGLE_FIGURES + list(CONVERGENCE_FIGURES) + list(ESTIMATE_FIGURES)
+
+
+def figure_files(name: str) -> list[str]:
+    return [f"{RESULTS}/figures/{name}.png", f"{RESULTS}/figures/{name}.pdf"]
+
+
+# ------------------------------------------------------------------------------------ targets
+def scenario_targets(name: str) -> list[str]:
+    """Everything of one scenario: its estimates (every method and seed), metrics, figures."""
+    out = []
+    for method in methods_of(name):
+        out += estimate_files(name, method)
+        out += [metrics_file(name, method), scenario_figure(name, method)]
+    return out
+
+
+def all_targets() -> list[str]:
+    out = [f"{RESULTS}/summary/metrics.csv", f"{RESULTS}/summary/metrics.md"]
+    for name in PAPER_FIGURES:
+        out += figure_files(name)
+    for name in SCENARIOS:
+        out += scenario_targets(name)
+    return out

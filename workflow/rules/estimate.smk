@@ -1,0 +1,46 @@
+# Estimation of the disengagement degrees from the measured signal, one file per scenario,
+# method and GA seed, and the error metrics of each scenario and method over the seeds.
+
+
+rule estimate:
+    """CMDEA (improved), the regular GA or the refined estimator on the measured signal."""
+    input:
+        measured=lambda w: measured_file(w.scenario),
+        model=MODEL_CONFIG,
+    output:
+        f"{RESULTS}/estimate/{{scenario}}/{{method}}_seed{{seed}}.h5",
+    log:
+        f"{RESULTS}/logs/estimate/{{scenario}}/{{method}}_seed{{seed}}.log",
+    params:
+        generations=(
+            f"--generations {config['ga']['generations']}"
+            if config["ga"]["generations"] is not None
+            else ""
+        ),
+    threads: 1
+    shell:
+        "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
+        " --seed {wildcards.seed} {params.generations} --quiet -o {output} > {log} 2>&1"
+
+
+rule metrics:
+    """E (paper Eq. 13), max |error|, precision and recall of every GA seed, and their
+    medians."""
+    input:
+        estimates=lambda w: estimate_files(w.scenario, w.method),
+        script=SCRIPTS / "metrics.py",
+    output:
+        f"{RESULTS}/metrics/{{scenario}}/{{method}}.json",
+    log:
+        f"{RESULTS}/logs/metrics/{{scenario}}/{{method}}.log",
+    params:
+        paper_E=lambda w: paper_E(w.scenario, w.method) or "nan",
+        threshold=config["detection_threshold"],
+        speed=scenario_value("speed_kmh"),
+        spectrum=scenario_value("spectrum"),
+        noise=scenario_value("noise_level"),
+    shell:
+        "python {input.script} --scenario {wildcards.scenario} --method {wildcards.method}"
+        " --paper-E {params.paper_E} --threshold {params.threshold}"
+        " --speed {params.speed} --spectrum {params.spectrum} --noise-level {params.noise}"
+        " -o {output} {input.estimates} > {log} 2>&1"

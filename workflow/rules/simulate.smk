@@ -1,0 +1,70 @@
+# The "measured" signals: a rail profile per spectrum and seed, the simulated pass of the
+# vehicle over the partly disengaged track per scenario, and the measurement noise.
+
+
+rule irregularity:
+    """A random vertical rail profile of one spectrum (paper Sec. 2.4), shared by every
+    scenario with that spectrum."""
+    input:
+        model=MODEL_CONFIG,
+    output:
+        f"{RESULTS}/irregularity/{{spectrum}}_seed{{seed}}.h5",
+    log:
+        f"{RESULTS}/logs/irregularity/{{spectrum}}_seed{{seed}}.log",
+    shell:
+        "cmdea irregularity --config {input.model} --spectrum {wildcards.spectrum}"
+        " --seed {wildcards.seed} -o {output} > {log} 2>&1"
+
+
+rule simulate:
+    """The front-wheel acceleration of a pass at the scenario's speed over the disengaged
+    track (paper Sec. 2.6, Fig. 4): the 'measured' signal."""
+    input:
+        model=MODEL_CONFIG,
+        irregularity=lambda w: irregularity_file(w.scenario),
+    output:
+        f"{RESULTS}/simulate/{{scenario}}.h5",
+    log:
+        f"{RESULTS}/logs/simulate/{{scenario}}.log",
+    params:
+        speed=scenario_value("speed_kmh"),
+        damage=lambda w: damage_spec(w.scenario),
+    shell:
+        "cmdea simulate --config {input.model} --speed {params.speed}"
+        " --irregularity {input.irregularity} --damage '{params.damage}'"
+        " -o {output} > {log} 2>&1"
+
+
+rule noise:
+    """Gaussian measurement noise at the scenario's level of the clean signal's RMS
+    (paper Sec. 5.3)."""
+    input:
+        f"{RESULTS}/simulate/{{scenario}}.h5",
+    output:
+        f"{RESULTS}/noise/{{scenario}}.h5",
+    log:
+        f"{RESULTS}/logs/noise/{{scenario}}.log",
+    params:
+        level=scenario_value("noise_level"),
+        seed=config["noise_seed"],
+    shell:
+        "cmdea noise {input} --level {params.level} --seed {params.seed}"
+        " -o {output} > {log} 2>&1"
+
+
+rule effect_index:
+    """Effect index of one unit with d = 1 on the wheel acceleration over its five preceding
+    units (paper Eq. 12, Fig. 5), at the scenario's speed and spectrum."""
+    input:
+        model=MODEL_CONFIG,
+    output:
+        f"{RESULTS}/effect/{{scenario}}.h5",
+    log:
+        f"{RESULTS}/logs/effect_index/{{scenario}}.log",
+    params:
+        speed=scenario_value("speed_kmh"),
+        spectrum=scenario_value("spectrum"),
+        seed=config["irregularity_seed"],
+    shell:
+        "cmdea effect-index --config {input.model} --speed {params.speed}"
+        " --spectrum {params.spectrum} --seed {params.seed} -o {output} > {log} 2>&1"

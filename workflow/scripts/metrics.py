@@ -1,0 +1,106 @@
+"""Error metrics of one scenario and method over its GA seeds, as JSON.
+
+For every estimate file: E (paper Eq. 13, as printed), RMS and largest absolute error,
+detection precision and recall of damaged units (d > threshold), wall time and number of
+forward evaluations; then the median of each over the seeds, and which run has the median E
+(the one the figures show).
+
+    python metrics.py --scenario baseline --method improved --paper-E 8.102e-4 \
+        -o results/metrics/baseline/improved.json results/estimate/baseline/improved_seed*.h5
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import wfio
+
+from cmdea.metrics import summarize
+
+FIELDS = ("E", "rms_error", "max_abs_error", "precision", "recall", "wall_time_s",
+          "n_forward_evaluations")
+
+
+def run_metrics(path: str | Path, threshold: float) -> dict[str, Any]:
+    """The metrics of one estimate file (None where the truth is unknown)."""
+    est = wfio.read_estimate(path)
+    attrs = est["attrs"]
+    row: dict[str, Any] = {"file": str(path), "seed": attrs.get("seed")}
+    if est["true_damage"] is not None:
+        row.update({k: wfio.finite_or_none(v)
+                    for k, v in summarize(est["true_damage"], est["damage"], threshold).items()})
+    else:
+        row.update({k: None for k in ("E", "rms_error", "max_abs_error", "precision", "recall")})
+    row["wall_time_s"] = wfio.finite_or_none(attrs.get("wall_time_s"))
+    row["n_forward_evaluations"] = wfio.finite_or_none(attrs.get("n_forward_evaluations"))
+    row["n_estimated"] = int(np.size(est["damage"]))
+    return row
+
+
+def _median(values: list[float | None]) -> float | None:
+    finite = [v for v in values if v is not None]
+    return float(np.median(finite)) if finite else None
+
+
+def median_index(runs: list[dict[str, Any]]) -> int:
+    """Index of the run whose E is the (lower) median; the first run if no E is known."""
+    known = [(r["E"], i) for i, r in enumerate(runs) if r["E"] is not None]
+    if not known:
+        return 0
+    known.sort()
+    return known[(len(known) - 1) // 2][1]
+
+
+def scenario_metrics(files: list[str], scenario: str, method: str, threshold: float,
+                     paper_E: float | None, speed_kmh: float, spectrum: str,
+                     noise_level: float) -> dict[str, Any]:
+    runs = [run_metrics(f, threshold) for f in files]
+    return {
+        "scenario": scenario,
+        "method": method,
+        "speed_kmh": speed_kmh,
+        "spectrum": spectrum,
+        "noise_level": noise_level,
+        "threshold": threshold,
+        "E_paper": wfio.finite_or_none(paper_E),
+        "n_seeds": len(runs),
+        "n_estimated": runs[0]["n_estimated"],
+        "median": {k: _median([r[k] for r in runs]) for k in FIELDS},
+        "median_run": median_index(runs),
+        "runs": runs,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("estimates", nargs="+", help="EST.h5 files of cmdea estimate")
+    parser.add_argument("--scenario", required=True)
+    parser.add_argument("--method", required=True)
+    parser.add_argument("--paper-E", type=float, default=float("nan"),
+                        help="the paper's E for this scenario (nan: none)")
+    parser.add_argument("--threshold", type=float, default=0.05,
+                        help="a unit is damaged when d > this (default 0.05)")
+    parser.add_argument("--speed", type=float, required=True, help="km/h")
+    parser.add_argument("--spectrum", required=True)
+    parser.add_argument("--noise-level", type=float, required=True)
+    parser.add_argument("-o", "--output", required=True)
+    args = parser.parse_args(argv)
+    try:
+        data = scenario_metrics(args.estimates, args.scenario, args.method, args.threshold,
+                                args.paper_E, args.speed, args.spectrum, args.noise_level)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"metrics: error: {exc}", file=sys.stderr)
+        return 2
+    wfio.write_json(args.output, data)
+    m = data["median"]
+    print(f"{args.scenario} {args.method}: median over {data['n_seeds']} seeds "
+          f"E = {m['E']}, max |error| = {m['max_abs_error']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

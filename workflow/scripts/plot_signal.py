@@ -1,0 +1,81 @@
+"""Paper Fig. 4: the simulated ('measured') front-wheel acceleration of one pass.
+
+Top: wheel acceleration against the front wheel's position, the estimated section shaded.
+Bottom: the disengagement degree of every estimated unit on the same position axis.
+
+    python plot_signal.py results/simulate/baseline.h5 -o fig4.png fig4.pdf
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import wfio  # noqa: E402
+
+
+def plot_signal(path: str, threshold: float = 0.05) -> plt.Figure:
+    with h5py.File(path, "r") as fh:
+        attrs = wfio.read_attrs(fh)
+        position = fh["signal/position_m"][()]
+        acceleration = fh["signal/wheel_acceleration"][()]
+        acc_units = wfio.read_attrs(fh["signal/wheel_acceleration"]).get("units", "m/s^2")
+        estimated = fh["track/estimated_damage"][()]
+    unit_length = float(attrs["unit_length_m"])
+    start = int(attrs["first_estimated_unit"]) * unit_length
+    edges = start + unit_length * np.arange(estimated.size + 1)
+
+    fig, (ax, axd) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True,
+                                  gridspec_kw={"height_ratios": [3, 1.2]})
+    ax.axvspan(edges[0], edges[-1], color="0.92", zorder=0, label="estimated units")
+    for i in np.flatnonzero(estimated > threshold):
+        for a in (ax, axd):
+            a.axvspan(edges[i], edges[i + 1], color="tab:red", alpha=0.25, lw=0, zorder=1)
+    ax.plot(position, acceleration, color="tab:blue", lw=0.6, label="front wheel")
+    ax.set_ylabel(f"wheel acceleration ({acc_units.replace('^2', '²')})")
+    noise = float(attrs.get("noise_level", 0.0) or 0.0)
+    title = (f"Fig. 4: simulated ('measured') wheel acceleration, {attrs['speed_kmh']:g} km/h, "
+             f"{wfio.SPECTRUM_LABELS.get(str(attrs['spectrum']), attrs['spectrum'])}")
+    if noise > 0:
+        title += f", {100 * noise:g} % noise"
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+
+    axd.stairs(estimated, edges, color="tab:red", fill=True, alpha=0.6)
+    for i in np.flatnonzero(estimated > threshold):
+        axd.annotate(f"{i + 1}: {estimated[i]:g}", ((edges[i] + edges[i + 1]) / 2, estimated[i]),
+                     xytext=(0, 2), textcoords="offset points", ha="center", va="bottom",
+                     fontsize=7)
+    axd.set_ylim(0, 1.35)
+    axd.set_ylabel("degree d (-)")
+    axd.set_xlabel("front wheel position along the track (m)")
+    axd.grid(alpha=0.3)
+    axd.set_xlim(position[0], position[-1])
+    fig.tight_layout()
+    return fig
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("measured", help="MEASURED.h5 of cmdea simulate")
+    parser.add_argument("--threshold", type=float, default=0.05)
+    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
+    args = parser.parse_args(argv)
+    try:
+        fig = plot_signal(args.measured, args.threshold)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"plot_signal: error: {exc}", file=sys.stderr)
+        return 2
+    wfio.save_figure(fig, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
