@@ -16,16 +16,10 @@ from snakemake.utils import min_version, validate
 min_version("9.0")
 
 
-if not workflow.overwrite_configfiles:
-    workflow.configfile("config/config.yaml")
-
-
-validate(config, "workflow/schemas/config.schema.yaml")
-
-
 report: "workflow/report/workflow.rst"
 
 
+include: "workflow/rules/config.smk"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/estimate.smk"

@@ -111,6 +111,10 @@ support_layer:
     value: 3.32e-3
     unit: m^4
     source: "half of 2.95 m x 0.30 m^3 / 12 = 6.64e-3 m^4"
+  damping_ratio:
+    value: 0.05
+    unit: "-"
+    source: "modal damping ratio of the support-layer modes (structural damping of concrete, 2-5 %)"
   mode_half_wavelength:
     value: 1.3
     unit: m
@@ -118,13 +122,18 @@ support_layer:
 
 subgrade:
   stiffness_per_length:
-    value: 1.08e8
+    value: 2.8e8
     unit: N/m^2
-    source: "Zhai's set 6.5e7 N/m per support at 0.6 m spacing, per rail (domain notes)"
+    source: >-
+      K30 = 190 MPa/m (high-speed subgrade surface layer, as used in Zhai-school slab-track
+      models) over half the 2.95 m support-layer width, per rail
   damping_per_length:
-    value: 5.2e4
+    value: 1.33e5
     unit: N s/m^2
-    source: "Zhai's set 3.1e4 N s/m per support at 0.6 m spacing, per rail"
+    source: >-
+      90 kN s/m^3 (Zhai-school slab-track models) over half the 2.95 m width, per rail. With
+      Zhai's lighter ballasted-track value (about 5e4 N s/m^2) support-layer waves carry the
+      effect of one loose unit tens of metres, against the locality of paper Fig. 5
 
 geometry:
   slabs: {value: 16, unit: "-", source: "paper Sec. 2.5 (104 m)"}
@@ -152,3 +161,67 @@ integration:
 
 irregularity:
   sample_spacing: {value: 0.05, unit: m, source: "grid of the generated profile (cubic spline between)"}
+
+estimation:
+  population_size: {value: 10, unit: "-", source: "paper Table 3"}
+  max_generations: {value: 100, unit: "-", source: "paper Table 3"}
+  crossover_probability: {value: 0.7, unit: "-", source: "paper Table 3"}
+  mutation_probability: {value: 0.25, unit: "-", source: "paper Table 3"}
+  elite_count: {value: 1, unit: "-", source: "elitism (paper Sec. 3.3: the best is kept)"}
+  mutation_scale:
+    value: 0.1
+    unit: "-"
+    source: "Gaussian mutation step, fraction of the [0, 1] range (the paper gives no operator)"
+  mutation_shrink:
+    value: 0.9
+    unit: "-"
+    source: "mutation step narrowed linearly to 10 % over the generations, for a finer late search"
+  stall_generations:
+    value: 100
+    unit: "-"
+    source: >-
+      stop when the best objective has not improved for this many generations; 100 = run the
+      paper's full budget ('runs until it converges', at most 100 generations)
+  ftol: {value: 1.0e-9, unit: "-", source: "relative improvement that counts for the stall rule"}
+  phase_units: {value: 4, unit: "-", source: "paper Sec. 3.3: a phase spans 4 units"}
+  units_per_phase: {value: 2, unit: "-", source: "paper Sec. 3.3: the last 2 are estimated"}
+  compare_units:
+    value: 4
+    unit: "-"
+    source: "the objective sums the samples while the front wheel is over the phase's 4 units"
+  settle_units:
+    value: 2
+    unit: "-"
+    source: >-
+      a phase's simulation starts this many units before its window (simulated, not compared):
+      the state handed over was simulated with the phase's units at 0, and the preceding
+      effect of a loose unit reaches two units ahead (paper Sec. 3.2)
+  initial_prior_beta:
+    value: 1.0
+    unit: "-"
+    source: >-
+      the other seeds of a phase's initial population are drawn from Beta(1, beta): the paper's
+      'initial values given in terms of a priori probabilities' (abstract) that mortar is mostly
+      healthy; 1 = uniform
+  early_exit:
+    value: true
+    unit: "-"
+    source: "paper Sec. 3.3: the first seed is [0, 0]; if it is the best, the phase ends with it"
+  refine_sweeps:
+    value: 2
+    unit: "-"
+    source: "refined method: block Gauss-Newton sweeps after the phased GA"
+  refine_lookahead_units:
+    value: 2
+    unit: "-"
+    source: "refined method: units after a phase's window compared too, with their latest estimates"
+  refine_iterations:
+    value: 8
+    unit: "-"
+    source: "refined method: Gauss-Newton iterations per phase and sweep"
+  healthy_prior_chi2:
+    value: 6.63
+    unit: "-"
+    source: >-
+      refined method: a unit is set back to 0 unless its degree lowers the objective by more than
+      this many times the residual variance (chi-square, 1 degree of freedom, 99 %)

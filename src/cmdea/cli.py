@@ -181,10 +181,86 @@ def cmd_effect_index(args) -> None:
 
 
 def cmd_estimate(args) -> None:
-    from cmdea.estimation import run_estimate_command
+    from cmdea import metrics
+    from cmdea.config import estimation_options, load_config, model_parameters
+    from cmdea.estimation import METHODS, Estimator
+    from cmdea.hdf5io import atomic_h5, read_measured, write_dataset
 
     _check_out(args.output)
-    run_estimate_command(args, progress=_progress(args.quiet))
+    if args.method not in METHODS:
+        raise UsageError(f"--method: {args.method!r} is not one of {', '.join(METHODS)}")
+    config = load_config(args.config)
+    options = estimation_options(config, args.generations)
+    params = model_parameters(config)
+    measured = read_measured(args.input)
+    acc = measured["signal/wheel_acceleration"]
+    if acc.ndim != 1 or acc.size == 0:
+        raise UsageError(f"{args.input}: /signal/wheel_acceleration must be a 1-D signal")
+    if not np.all(np.isfinite(acc)):
+        raise UsageError(f"{args.input}: /signal/wheel_acceleration holds NaN or infinite samples")
+    rate = measured["sampling_rate_hz"]
+    if abs(rate - params.integration.sampling_rate) > 1e-9 * rate:
+        raise UsageError(f"{args.input}: sampling_rate_hz {rate:g} disagrees with the config's "
+                         f"integration.sampling_rate {params.integration.sampling_rate:g}")
+    speed = float(measured["attrs"]["speed_kmh"])
+    _check_speed(speed)
+    # Like the paper, the speed and the rail profile are taken as known: in the field they come
+    # from the train's odometry and a track recording car.
+    model = _build_model(config, speed, measured["irregularity/x_m"],
+                         measured["irregularity/z_m"])
+    if acc.size < model.n_samples:
+        raise UsageError(f"{args.input}: the signal has {acc.size} samples, too short to cover "
+                         f"the estimated units ({model.n_samples} needed at {speed:g} km/h)")
+    position = measured["signal/position_m"]
+    if position.size < model.n_samples or np.max(np.abs(
+            position[: model.n_samples] - model.position_m)) > 1e-6:
+        raise UsageError(f"{args.input}: /signal/position_m disagrees with the model's pass at "
+                         f"{speed:g} km/h (front wheel from {model.front_start:.3f} m); the "
+                         "speed, geometry or sampling rate of the file and the config differ")
+    known = measured["track/damage"]
+    if known is not None and known.size != params.geometry.n_units:
+        raise UsageError(f"{args.input}: /track/damage has {known.size} units, the config's "
+                         f"track {params.geometry.n_units}")
+    say = _progress(args.quiet)
+    estimator = Estimator(model, acc, known, options, progress=say)
+    say(f"estimate: {args.method}, {params.geometry.n_estimated} units, seed {args.seed}")
+    result = estimator.run(args.method, np.random.default_rng(args.seed))
+    truth = measured["track/estimated_damage"]
+    scores = metrics.summarize(truth, result.damage) if truth is not None else {}
+    width = max(len(p.best_objective) for p in result.phases)
+    history = np.full((len(result.phases), width), np.nan)
+    for i, phase in enumerate(result.phases):
+        history[i, : len(phase.best_objective)] = phase.best_objective
+    phase_units = np.array([[p.units[0], p.units[-1]] for p in result.phases])
+    with atomic_h5(args.output) as fh:
+        fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
+        fh.attrs.update(method=args.method, seed=args.seed, speed_kmh=speed,
+                        spectrum=str(measured["attrs"].get("spectrum", "")),
+                        noise_level=float(measured["attrs"].get("noise_level", 0.0)),
+                        wall_time_s=result.wall_time_s,
+                        n_forward_evaluations=result.n_forward_evaluations,
+                        n_simulated_samples=result.n_simulated_samples,
+                        source_file=str(args.input))
+        for key, value in scores.items():
+            fh.attrs[key] = value
+        est = fh.create_group("estimate")
+        write_dataset(est, "damage", result.damage, "1",
+                      description="estimated disengagement degree of units 1..N")
+        if truth is not None:
+            write_dataset(est, "true_damage", truth, "1")
+        if result.improved_damage is not None:
+            write_dataset(est, "improved_damage", result.improved_damage, "1",
+                          description="the phased GA estimate the refinement started from")
+        hist = est.create_group("history")
+        write_dataset(hist, "best_objective", history, "m^2/s^4",
+                      description="best objective per generation (GA phases) or iteration "
+                      "(refinement), one row per phase, NaN-padded")
+        write_dataset(hist, "phase_units", phase_units, "1",
+                      description="first and last estimated unit of each phase (1-based)")
+        write_dataset(hist, "early_exit", np.array([p.early_exit for p in result.phases]), "1")
+    if scores:
+        say(f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
+            f"{result.wall_time_s:.1f} s, {result.n_forward_evaluations} simulations")
 
 
 def cmd_bench(args) -> None:

@@ -144,6 +144,7 @@ def model_parameters(config: dict) -> ModelParameters:
         support_youngs_modulus=pos("support_layer", "youngs_modulus"),
         support_second_moment=pos("support_layer", "second_moment_of_area_per_rail"),
         support_mode_half_wavelength=pos("support_layer", "mode_half_wavelength"),
+        support_damping_ratio=pos("support_layer", "damping_ratio", zero_ok=True),
         subgrade_stiffness_per_length=pos("subgrade", "stiffness_per_length"),
         subgrade_damping_per_length=pos("subgrade", "damping_per_length", zero_ok=True),
     )
@@ -178,3 +179,61 @@ def model_parameters(config: dict) -> ModelParameters:
 
 __all__ = ["ConfigError", "ModelError", "load_config", "model_parameters", "merge", "values",
            "default_config_path"]
+
+
+def estimation_options(config: dict, max_generations: int | None = None):
+    """The estimator's options from the ``estimation`` section (validated)."""
+    from cmdea.estimation import EstimationOptions
+    from cmdea.ga import GAOptions
+
+    v = values(config)["estimation"]
+
+    def whole(key):
+        value = v[key] if not (key == "max_generations" and max_generations is not None) \
+            else max_generations
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+            name = "--generations" if key == "max_generations" and max_generations is not None \
+                else f"estimation.{key}"
+            raise ConfigError(f"{name}: {value!r} must be a whole number")
+        return int(value)
+
+    def real(key):
+        value = v[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"estimation.{key}: {value!r} must be a number")
+        return float(value)
+
+    early = v["early_exit"]
+    if not isinstance(early, bool):
+        raise ConfigError(f"estimation.early_exit: {early!r} must be true or false")
+    try:
+        options = EstimationOptions(
+            ga=GAOptions(
+                population_size=whole("population_size"),
+                max_generations=whole("max_generations"),
+                crossover_probability=real("crossover_probability"),
+                mutation_probability=real("mutation_probability"),
+                elite_count=whole("elite_count"),
+                stall_generations=whole("stall_generations"),
+                ftol=real("ftol"),
+                mutation_scale=real("mutation_scale"),
+                mutation_shrink=real("mutation_shrink"),
+            ),
+            phase_units=whole("phase_units"),
+            units_per_phase=whole("units_per_phase"),
+            compare_units=whole("compare_units"),
+            settle_units=whole("settle_units"),
+            initial_prior_beta=real("initial_prior_beta"),
+            early_exit=early,
+            refine_sweeps=whole("refine_sweeps"),
+            refine_lookahead_units=whole("refine_lookahead_units"),
+            refine_iterations=whole("refine_iterations"),
+            healthy_prior_chi2=real("healthy_prior_chi2"),
+        )
+        options.validate()
+    except ValueError as exc:
+        message = str(exc)
+        if not message.startswith("estimation.") and not message.startswith("--"):
+            message = f"estimation.{message}"
+        raise ConfigError(message) from None
+    return options

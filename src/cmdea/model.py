@@ -264,7 +264,8 @@ class CoupledModel:
             track.simply_supported_omega2(n_support, L, tp.support_youngs_modulus
                                           * tp.support_second_moment, rho_b)
             + tp.subgrade_stiffness_per_length / rho_b)
-        self.support_damping = np.full(n_support, tp.subgrade_damping_per_length / rho_b)
+        self.support_damping = (tp.subgrade_damping_per_length / rho_b
+                                + 2 * tp.support_damping_ratio * np.sqrt(self.support_omega2))
         self.ca_support_shapes = np.ascontiguousarray(
             track.rail_mode_shapes(self.ca_x, n_support, L, rho_b))
         self.support_shapes_t = np.ascontiguousarray(self.ca_support_shapes.T)

@@ -49,6 +49,7 @@ class TrackParameters:
     support_youngs_modulus: float
     support_second_moment: float
     support_mode_half_wavelength: float
+    support_damping_ratio: float
     subgrade_stiffness_per_length: float
     subgrade_damping_per_length: float
 

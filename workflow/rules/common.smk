@@ -127,6 +127,15 @@ def scenario_figure(name: str, method: str) -> str:
     return f"{RESULTS}/figures/scenarios/{name}_{method}.png"
 
 
+def median_inputs(pairs) -> dict:
+    """Metrics and estimates of every (scenario, method) in ``pairs``, for a figure's input."""
+    metrics, estimates = [], []
+    for name, method in pairs:
+        metrics.append(metrics_file(name, method))
+        estimates += estimate_files(name, method)
+    return {"metrics": metrics, "estimates": estimates}
+
+
 # ------------------------------------------------------------------------ the paper's figures
 def _figure_name(base: str, method: str) -> str:
     """fig8 for the paper's CMDEA, fig8_refined / fig8_regular for the others."""

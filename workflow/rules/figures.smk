@@ -2,15 +2,6 @@
 # per scenario and method. Each plot shows the median-E run of the GA seeds.
 
 
-def _median_inputs(pairs) -> dict:
-    """Metrics and estimates of every (scenario, method) in ``pairs``."""
-    metrics, estimates = [], []
-    for name, method in pairs:
-        metrics.append(metrics_file(name, method))
-        estimates += estimate_files(name, method)
-    return {"metrics": metrics, "estimates": estimates}
-
-
 rule fig4_signal:
     """Paper Fig. 4: the simulated ('measured') front-wheel acceleration."""
     input:
@@ -55,7 +46,7 @@ rule fig5_effect_index:
 rule fig7a_convergence:
     """Paper Fig. 7a: best objective per generation in the phases of the damaged units."""
     input:
-        unpack(lambda w: _median_inputs([CONVERGENCE_FIGURES[w.figure]])),
+        unpack(lambda w: median_inputs([CONVERGENCE_FIGURES[w.figure]])),
         script=SCRIPTS / "plot_convergence.py",
     output:
         png=report(
@@ -81,7 +72,7 @@ rule estimate_figure:
     one panel per scenario (and the same for the refined estimator and the regular GA)."""
     input:
         unpack(
-            lambda w: _median_inputs(
+            lambda w: median_inputs(
                 [(n, ESTIMATE_FIGURES[w.figure][1]) for n in ESTIMATE_FIGURES[w.figure][0]]
             )
         ),
@@ -108,7 +99,7 @@ rule estimate_figure:
 rule scenario_figure:
     """Estimated against actual degree per unit of one scenario and method."""
     input:
-        unpack(lambda w: _median_inputs([(w.scenario, w.method)])),
+        unpack(lambda w: median_inputs([(w.scenario, w.method)])),
         script=SCRIPTS / "plot_estimates.py",
     output:
         report(

@@ -37,15 +37,15 @@ def plot_effect_index(path: str) -> plt.Figure:
                                   gridspec_kw={"width_ratios": [1.6, 1]})
     if start is not None:
         start = float(start)
-        lo, hi = start - (len(index) + 1) * unit_length, start + 2 * unit_length
+        lo, hi = start - (len(index) + 1) * unit_length, start + 2.5 * unit_length
         window = (position >= lo) & (position <= hi)
         ax.axvspan(start, start + unit_length, color="tab:red", alpha=0.2, lw=0,
                    label=f"disengaged unit {attrs.get('unit', '')} (d = 1)")
         for i in range(1, len(index) + 1):
             edge = start - i * unit_length
             ax.axvline(edge, color="0.6", lw=0.6, ls=":")
-            ax.text(edge + unit_length / 2, 1.0, f"{i}", transform=ax.get_xaxis_transform(),
-                    ha="center", va="bottom", fontsize=8, color="0.3")
+            ax.text(edge + unit_length / 2, 0.98, f"{i}", transform=ax.get_xaxis_transform(),
+                    ha="center", va="top", fontsize=8, color="0.3")
     else:
         window = np.ones(position.shape, dtype=bool)
     ax.plot(position[window], healthy[window], color="k", lw=0.9, label="healthy mortar")
@@ -53,7 +53,7 @@ def plot_effect_index(path: str) -> plt.Figure:
             label="one unit disengaged")
     ax.set_xlabel("front wheel position along the track (m)")
     ax.set_ylabel("wheel acceleration (m/s²)")
-    ax.set_title("(a) wheel acceleration; numbers: preceding units", fontsize=10)
+    ax.set_title("(a) wheel acceleration (numbers: preceding units i)", fontsize=10)
     ax.legend(fontsize=8, loc="lower left")
     ax.grid(alpha=0.3)
 

@@ -20,6 +20,17 @@ import numpy as np  # noqa: E402
 import wfio  # noqa: E402
 
 
+def damaged_runs(estimated: np.ndarray, threshold: float) -> list[tuple[int, int]]:
+    """(first, last) 0-based indices of runs of adjacent damaged units of equal degree."""
+    runs: list[tuple[int, int]] = []
+    for i in np.flatnonzero(estimated > threshold):
+        if runs and runs[-1][1] == i - 1 and estimated[i] == estimated[i - 1]:
+            runs[-1] = (runs[-1][0], int(i))
+        else:
+            runs.append((int(i), int(i)))
+    return runs
+
+
 def plot_signal(path: str, threshold: float = 0.05) -> plt.Figure:
     with h5py.File(path, "r") as fh:
         attrs = wfio.read_attrs(fh)
@@ -49,8 +60,10 @@ def plot_signal(path: str, threshold: float = 0.05) -> plt.Figure:
     ax.grid(alpha=0.3)
 
     axd.stairs(estimated, edges, color="tab:red", fill=True, alpha=0.6)
-    for i in np.flatnonzero(estimated > threshold):
-        axd.annotate(f"{i + 1}: {estimated[i]:g}", ((edges[i] + edges[i + 1]) / 2, estimated[i]),
+    for first, last in damaged_runs(estimated, threshold):
+        units = f"{first + 1}" if first == last else f"{first + 1}–{last + 1}"
+        axd.annotate(f"{units}: {estimated[first]:g}",
+                     ((edges[first] + edges[last + 1]) / 2, estimated[first]),
                      xytext=(0, 2), textcoords="offset points", ha="center", va="bottom",
                      fontsize=7)
     axd.set_ylim(0, 1.35)

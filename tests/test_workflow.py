@@ -1,0 +1,274 @@
+"""Tests of the Snakemake workflow: the config schema refuses bad configs with a message that
+names the key, the default and CI configs give a valid DAG (dry run), and the workflow's
+scripts (metrics, table, figures, regression check) work on small estimate files."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+jsonschema = pytest.importorskip("jsonschema")
+
+ROOT = Path(__file__).resolve().parents[1]
+SCHEMA = ROOT / "workflow" / "schemas" / "config.schema.yaml"
+SCRIPTS = ROOT / "workflow" / "scripts"
+CONFIGS = {"default": ROOT / "config" / "config.yaml", "ci": ROOT / "config" / "ci.yaml"}
+
+
+def _load(path: Path) -> dict:
+    with open(path) as fh:
+        return yaml.safe_load(fh)
+
+
+@pytest.fixture(scope="module")
+def validator():
+    schema = _load(SCHEMA)
+    return jsonschema.Draft202012Validator(schema)
+
+
+@pytest.fixture(scope="module")
+def default_config() -> dict:
+    return _load(CONFIGS["default"])
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_shipped_configs_are_valid(validator, name):
+    errors = list(validator.iter_errors(_load(CONFIGS[name])))
+    assert not errors, [e.message for e in errors]
+
+
+def _set(config: dict, path: tuple, value) -> dict:
+    out = copy.deepcopy(config)
+    node = out
+    for key in path[:-1]:
+        node = node[key]
+    if value is _DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return out
+
+
+_DELETE = object()
+
+BAD = {
+    "negative speed": (("scenarios", "baseline", "speed_kmh"), -300, "speed_kmh"),
+    "zero speed": (("scenarios", "speed250", "speed_kmh"), 0, "speed_kmh"),
+    "unknown spectrum": (("scenarios", "german", "spectrum"), "german-medium", "spectrum"),
+    "unknown method": (("scenarios", "noise5", "methods"), ["improved", "ours"], "methods"),
+    "negative noise": (("scenarios", "noise1", "noise_level"), -0.01, "noise_level"),
+    "no GA seeds": (("ga", "seeds"), 0, "seeds"),
+    "bad damage": (("damage",), "11:1.5", "damage"),
+    "missing damage": (("damage",), _DELETE, "damage"),
+    "missing model_config": (("model_config",), _DELETE, "model_config"),
+    "missing scenario speed": (("scenarios", "baseline", "speed_kmh"), _DELETE, "speed_kmh"),
+    "misspelt key": (("noise_sed",), 1, "noise_sed"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_schema_refuses_bad_config(validator, default_config, case):
+    path, value, key = BAD[case]
+    errors = list(validator.iter_errors(_set(default_config, path, value)))
+    assert errors, f"{case} was accepted"
+    # the key is named in the message (missing, unknown keys) or in the error's path
+    assert any(key in e.message or key in [str(p) for p in e.absolute_path] for e in errors)
+
+
+@pytest.mark.parametrize("case", ["negative speed", "unknown spectrum", "missing damage"])
+def test_snakemake_validate_names_the_key(default_config, case):
+    pytest.importorskip("snakemake")
+    from snakemake.exceptions import WorkflowError
+    from snakemake.utils import validate
+
+    path, value, key = BAD[case]
+    with pytest.raises(WorkflowError) as info:
+        validate(_set(default_config, path, value), str(SCHEMA))
+    text = str(info.value) + "".join(str(a) for a in info.value.args)
+    assert key in text
+
+
+def _snakemake(*args: str) -> subprocess.CompletedProcess:
+    if shutil.which("snakemake") is None:
+        pytest.skip("snakemake is not installed (pip install -e '.[workflow]')")
+    return subprocess.run(["snakemake", "--dry-run", "--nolock", "--cores", "2", *args],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_dry_run_succeeds(name):
+    args = [] if name == "default" else ["--configfile", str(CONFIGS[name].relative_to(ROOT))]
+    result = _snakemake(*args)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+
+
+def test_dry_run_refuses_negative_speed_naming_the_key():
+    result = _snakemake("--config", "scenarios={baseline: {speed_kmh: -5}}")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "speed_kmh" in output and "Error validating config file" in output
+    assert "rule estimate" not in output  # refused before any job is planned
+
+
+def test_dry_run_reads_numbers_given_on_the_command_line():
+    result = _snakemake("--config", "scenarios={noise5: {noise_level: 0.06}}", "--printshellcmds")
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "--level 0.06" in result.stdout + result.stderr
+
+
+# ------------------------------------------------------------ scripts on small estimate files
+N_UNITS = 20
+TRUTH = np.zeros(N_UNITS)
+TRUTH[[2, 3]] = 0.4
+TRUTH[11] = 0.7
+TRUTH[18] = 1.0
+
+
+def _write_estimate(path: Path, estimate: np.ndarray, seed: int, method: str) -> None:
+    """An EST.h5 in the layout of ``cmdea estimate`` (small, for the scripts only)."""
+    n_phases = 1 if method == "regular" else N_UNITS // 2
+    history = np.full((n_phases, 11), np.nan)
+    history[:, 0] = 10.0
+    history[0] = np.geomspace(10.0, 0.1, 11)
+    if method == "regular":
+        phases = np.array([[1, N_UNITS]])
+    else:
+        phases = np.array([[2 * k + 1, 2 * k + 2] for k in range(n_phases)])
+    with h5py.File(path, "w") as fh:
+        grp = fh.create_group("estimate")
+        grp["damage"] = estimate
+        grp["true_damage"] = TRUTH
+        hist = grp.create_group("history")
+        hist["best_objective"] = history
+        hist["best_objective"].attrs["units"] = "m^2/s^4"
+        hist["phase_units"] = phases
+        fh.attrs.update(method=method, seed=seed, wall_time_s=10.0 + seed,
+                        n_forward_evaluations=500, speed_kmh=300.0, spectrum="china",
+                        noise_level=0.0)
+
+
+def _run(script: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPTS / script), *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def metrics_files(tmp_path_factory) -> dict[str, Path]:
+    """metrics.py output for two methods, three GA seeds each."""
+    tmp = tmp_path_factory.mktemp("metrics")
+    offsets = {"improved": (0.01, 0.03, 0.02), "regular": (0.05, 0.08, 0.06)}
+    out = {}
+    for method, errors in offsets.items():
+        files = []
+        for seed, error in enumerate(errors, start=1):
+            path = tmp / f"{method}_seed{seed}.h5"
+            _write_estimate(path, np.clip(TRUTH + error, 0, 1), seed, method)
+            files.append(str(path))
+        out[method] = tmp / f"{method}.json"
+        result = _run("metrics.py", "--scenario", "baseline", "--method", method,
+                      "--paper-E", "8.102e-4", "--speed", "300", "--spectrum", "china",
+                      "--noise-level", "0", "-o", str(out[method]), *files)
+        assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_metrics_medians_and_median_run(metrics_files):
+    data = json.loads(metrics_files["improved"].read_text())
+    assert data["n_seeds"] == 3 and data["E_paper"] == pytest.approx(8.102e-4)
+    # an error of 0.02 on every unit but the one with d = 1: E = sqrt(19 * 0.02^2) / 20
+    assert data["median"]["E"] == pytest.approx(np.sqrt(19 * 0.02**2) / N_UNITS)
+    assert data["runs"][data["median_run"]]["seed"] == 3
+    assert data["median"]["wall_time_s"] == pytest.approx(12.0)
+
+
+def test_summary_table_has_exactly_the_columns(metrics_files, tmp_path):
+    csv_path, md_path = tmp_path / "metrics.csv", tmp_path / "metrics.md"
+    result = _run("summarize.py", str(metrics_files["improved"]), str(metrics_files["regular"]),
+                  "--csv", str(csv_path), "--md", str(md_path))
+    assert result.returncode == 0, result.stderr
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["scenario", "method", "E", "E_paper", "max_abs_error", "precision",
+                       "recall", "wall_time_s"]
+    assert [r[:2] for r in rows[1:]] == [["baseline", "improved"], ["baseline", "regular"]]
+    assert md_path.read_text().startswith("| scenario | method | E |")
+
+
+def test_figures_are_written(metrics_files, tmp_path):
+    pytest.importorskip("matplotlib")
+    outputs = [tmp_path / "fig8.png", tmp_path / "fig8.pdf"]
+    result = _run("plot_estimates.py", str(metrics_files["improved"]),
+                  str(metrics_files["regular"]), "-o", *map(str, outputs))
+    assert result.returncode == 0, result.stderr
+    conv = tmp_path / "fig7a.png"
+    result = _run("plot_convergence.py", str(metrics_files["improved"]), "-o", str(conv))
+    assert result.returncode == 0, result.stderr
+    for path in [*outputs, conv]:
+        assert path.stat().st_size > 1000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig7a.png", "fig8.pdf", "fig8.png"]
+
+
+def test_failed_figure_leaves_no_file(tmp_path):
+    bad = tmp_path / "missing.json"
+    result = _run("plot_estimates.py", str(bad), "-o", str(tmp_path / "fig.png"))
+    assert result.returncode != 0
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------- regression check
+COLUMNS = "scenario,method,E,E_paper,max_abs_error,precision,recall,wall_time_s"
+
+
+def _table(path: Path, rows: list[str]) -> Path:
+    path.write_text("\n".join([COLUMNS, *rows]) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("new_row", "status"),
+    [
+        ("baseline,improved,1.0e-3,8.1e-4,0.05,1,1,9", 0),  # the same
+        ("baseline,improved,5.0e-4,8.1e-4,0.02,1,1,9", 0),  # better
+        ("baseline,improved,1.3e-3,8.1e-4,0.05,1,1,9", 0),  # within 1.25 E + 2e-4
+        ("baseline,improved,1.5e-3,8.1e-4,0.05,1,1,9", 1),  # E worse
+        ("baseline,improved,1.0e-3,8.1e-4,0.08,1,1,9", 1),  # max_abs_error worse
+        ("baseline,improved,1.0e-3,8.1e-4,0.05,0.8,1,9", 1),  # precision dropped
+        ("baseline,improved,1.0e-3,8.1e-4,0.05,1,0.75,9", 1),  # recall dropped
+        ("baseline,refined,1.0e-3,8.1e-4,0.05,1,1,9", 1),  # the reference row is missing
+    ],
+)
+def test_check_metrics(tmp_path, new_row, status):
+    ref = _table(tmp_path / "ref.csv", ["baseline,improved,1.0e-3,8.1e-4,0.05,1,1,10"])
+    new = _table(tmp_path / "new.csv", [new_row])
+    result = subprocess.run([sys.executable, str(ROOT / "tests/regression/check_metrics.py"),
+                             str(ref), str(new)], capture_output=True, text=True, timeout=60)
+    assert result.returncode == status, result.stdout + result.stderr
+
+
+def test_check_metrics_against_the_paper(tmp_path):
+    table = _table(tmp_path / "t.csv", ["baseline,improved,1.0e-3,8.1e-4,0.05,1,1,10",
+                                        "baseline,regular,3.0e-3,2.1e-3,0.1,1,1,10"])
+    script = str(ROOT / "tests/regression/check_metrics.py")
+    result = subprocess.run([sys.executable, script, str(table), str(table), "--paper"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and "baseline/improved" in result.stdout
+    assert "baseline/regular: E" not in result.stdout  # the regular GA is reported, not bound
+
+
+def test_committed_reference_is_a_metrics_table():
+    reference = ROOT / "tests" / "regression" / "ci_metrics.csv"
+    if not reference.exists():
+        pytest.skip("no reference table committed yet")
+    with open(reference, newline="") as fh:
+        header = next(csv.reader(fh))
+    assert ",".join(header) == COLUMNS
