@@ -207,18 +207,21 @@ estimation:
     value: true
     unit: "-"
     source: "paper Sec. 3.3: the first seed is [0, 0]; if it is the best, the phase ends with it"
-  refine_sweeps:
-    value: 2
+  refine_colour_spacing:
+    value: 25
     unit: "-"
-    source: "refined method: block Gauss-Newton sweeps after the phased GA"
-  refine_lookahead_units:
-    value: 2
-    unit: "-"
-    source: "refined method: units after a phase's window compared too, with their latest estimates"
+    source: >-
+      refined method: units this far apart are perturbed in the same simulation for the
+      Jacobian; a loose unit's effect on the signal has fallen below 0.4 % of its peak 25 units
+      (16 m) after it (measured on the paper's track)
   refine_iterations:
-    value: 8
+    value: 10
     unit: "-"
-    source: "refined method: Gauss-Newton iterations per phase and sweep"
+    source: "refined method: Levenberg-Marquardt iterations at most"
+  refine_ftol:
+    value: 1.0e-3
+    unit: "-"
+    source: "refined method: stop when an accepted step lowers the objective by less than this share"
   healthy_prior_chi2:
     value: 6.63
     unit: "-"

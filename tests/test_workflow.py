@@ -259,7 +259,7 @@ def test_check_metrics_against_the_paper(tmp_path):
     table = _table(tmp_path / "t.csv", ["baseline,improved,1.0e-3,8.1e-4,0.05,1,1,10",
                                         "baseline,regular,3.0e-3,2.1e-3,0.1,1,1,10"])
     script = str(ROOT / "tests/regression/check_metrics.py")
-    result = subprocess.run([sys.executable, script, str(table), str(table), "--paper"],
+    result = subprocess.run([sys.executable, script, str(table), "--paper"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and "baseline/improved" in result.stdout
     assert "baseline/regular: E" not in result.stdout  # the regular GA is reported, not bound

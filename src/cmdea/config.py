@@ -225,9 +225,9 @@ def estimation_options(config: dict, max_generations: int | None = None):
             settle_units=whole("settle_units"),
             initial_prior_beta=real("initial_prior_beta"),
             early_exit=early,
-            refine_sweeps=whole("refine_sweeps"),
-            refine_lookahead_units=whole("refine_lookahead_units"),
+            refine_colour_spacing=whole("refine_colour_spacing"),
             refine_iterations=whole("refine_iterations"),
+            refine_ftol=real("refine_ftol"),
             healthy_prior_chi2=real("healthy_prior_chi2"),
         )
         options.validate()

@@ -15,14 +15,12 @@ measured wheel acceleration (paper Eq. 11) over the samples a step compares:
 ``regular``
     The paper's baseline (Table 4): one GA over all units at once and the whole pass.
 ``refined``
-    Ours: the improved estimate, then block Gauss-Newton sweeps over the same phases in which
-    (a) the units after a phase keep their latest estimates instead of 0 and their samples
-    (``refine_lookahead_units``) are compared too, which removes the bias that the paper's
-    "later units are 0" puts on the units just before a damaged one, (b) each phase's two
-    degrees are polished by a bounded Levenberg-Marquardt step on finite-difference
-    Jacobians computed in one batched call, and (c) a unit returns to the healthy prior 0
-    unless keeping its degree lowers the objective significantly (a chi-square test against
-    the phase's residual variance).
+    Ours: the improved estimate, then a bounded Levenberg-Marquardt fit of all units at once
+    over the whole pass, so that no unit is estimated with its successors taken as 0 and no
+    phase inherits the errors of the one before. The Jacobian comes from one batched pass
+    per iteration (units far enough apart are perturbed together, as their effects on the
+    signal do not overlap), and a unit returns to the healthy prior 0 unless keeping its degree
+    lowers the objective significantly (a chi-square test against the residual variance).
 
 The physics is a :class:`cmdea.model.CoupledModel`; the state at a phase's start is carried
 from phase to phase, and every population is simulated in one batched call over just the
@@ -54,9 +52,9 @@ class EstimationOptions:
     settle_units: int = 2
     initial_prior_beta: float = 1.0
     early_exit: bool = True
-    refine_sweeps: int = 2
-    refine_lookahead_units: int = 2
-    refine_iterations: int = 8
+    refine_colour_spacing: int = 25
+    refine_iterations: int = 10
+    refine_ftol: float = 1e-3
     healthy_prior_chi2: float = 6.63
 
     def validate(self) -> None:
@@ -74,11 +72,14 @@ class EstimationOptions:
         if not (np.isfinite(self.initial_prior_beta) and self.initial_prior_beta >= 1.0):
             raise ValueError(f"estimation.initial_prior_beta: {self.initial_prior_beta} must be "
                              ">= 1 (1 = uniform)")
-        for name in ("settle_units", "refine_sweeps", "refine_lookahead_units",
-                     "refine_iterations"):
+        for name in ("settle_units", "refine_iterations"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 0):
                 raise ValueError(f"estimation.{name}: {value} must be a whole number >= 0")
+        if not (isinstance(self.refine_colour_spacing, int)
+                and self.refine_colour_spacing > self.phase_units - self.units_per_phase + 1):
+            raise ValueError(f"estimation.refine_colour_spacing: {self.refine_colour_spacing} "
+                             "must exceed the units a loose unit reaches ahead of itself")
         if not (np.isfinite(self.healthy_prior_chi2) and self.healthy_prior_chi2 >= 0):
             raise ValueError(f"estimation.healthy_prior_chi2: {self.healthy_prior_chi2} "
                              "must be >= 0")
@@ -292,108 +293,99 @@ class Estimator:
                                              np.asarray(result.history_best), result.x.copy())]
 
     def _refine(self, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRecord]]:
+        """Bounded Levenberg-Marquardt on all units at once over the whole pass.
+
+        The Jacobian is sparse in a known way: a unit changes the signal from a few units before
+        it to some units after it. Units ``refine_colour_spacing`` apart are therefore perturbed
+        in the same simulation (Curtis-Powell-Reid colouring), so one batched pass of
+        spacing + 1 damage vectors gives every column. Each step solves the bounded linearised
+        problem exactly (scipy.optimize.lsq_linear); a unit is then returned to the healthy prior
+        0 unless it lowers the objective by more than healthy_prior_chi2 residual variances.
+        """
+        from scipy.optimize import lsq_linear
+
         opt = self.options
-        per = opt.units_per_phase
         n = self.geometry.n_estimated
-        estimate = start.copy()
-        records: list[PhaseRecord] = []
-        plan = self.phases()
-        for sweep in range(opt.refine_sweeps):
-            state = None
-            change = 0.0
-            for k, (first, window_start) in enumerate(plan):
-                end = min(first + per + opt.refine_lookahead_units, n)
-                s0, n_cmp = self.window_samples(window_start, end)
-                if state is None:
-                    state = self.lead_state(estimate, s0)
-                target = self.measured[s0 + 1: s0 + 1 + n_cmp]
-                units = np.arange(first, first + per)
+        lead = opt.phase_units - opt.units_per_phase
+        sim_start = max(-lead - opt.settle_units, -self.lead_units)
+        s0 = self.sample_at(self.unit_position(sim_start))
+        c0 = self.sample_at(self.unit_position(-lead)) - s0
+        n_sim = self.model.n_samples - 1 - s0
+        state = self.lead_state(np.zeros(n), s0)
+        target = self.measured[s0 + 1: s0 + 1 + n_sim][c0:]
+        positions = self.model.position_m[s0 + 1: s0 + 1 + n_sim][c0:]
+        spacing = min(opt.refine_colour_spacing, n)
+        back = lead + 1  # samples a unit affects before it: its preceding units
+        unit_of_sample = np.floor((positions - self.geometry.estimated_start)
+                                  / self.geometry.unit_length + back).astype(int)
+        step = 1e-4
 
-                def residuals(population, units=units, state=state, n_cmp=n_cmp,
-                              target=target):
-                    trial = np.repeat(estimate[None, :], population.shape[0], axis=0)
-                    trial[:, units] = population
-                    return self.simulate(trial, state, n_cmp) - target
+        def evaluate(x, free):
+            h = np.where(x + step <= 1.0, step, -step)
+            batch = np.repeat(x[None, :], spacing + 1, axis=0)
+            for c in range(spacing):
+                units = np.arange(c, n, spacing)
+                batch[c + 1, units] += h[units]
+            acc = self.simulate(batch, state, n_sim)[:, c0:]
+            r = acc[0] - target
+            jac = np.zeros((r.size, n))
+            for c in range(spacing):
+                diff = acc[c + 1] - acc[0]
+                for i in range(c, n, spacing):
+                    if not free[i]:
+                        continue
+                    # Samples of unit i's band: from `back` units before it to `spacing - back`
+                    # after, which the colouring keeps apart from the other units of colour c.
+                    band = (unit_of_sample >= i) & (unit_of_sample < i + spacing)
+                    jac[band, i] = diff[band] / h[i]
+            return r, jac
 
-                x, f, history = _bounded_levenberg_marquardt(residuals, estimate[units],
-                                                             opt.refine_iterations)
-                x = _healthy_prior(residuals, x, f, n_cmp, opt.healthy_prior_chi2)
-                change = max(change, float(np.max(np.abs(x - estimate[units]))))
-                estimate[units] = x
-                records.append(PhaseRecord(tuple(units + 1), np.asarray(history), x.copy()))
-                if k + 1 < len(plan):
-                    s_next = self.sample_at(self.unit_position(plan[k + 1][1]))
-                    state = self.advance(estimate, state, s_next - s0)
-            self.progress(f"refined: sweep {sweep + 1}/{opt.refine_sweeps}, largest change "
-                          f"{change:.2e}")
-            if change < 1e-6:
-                break
-        return estimate, records
-
-
-def _bounded_levenberg_marquardt(residuals, x0: np.ndarray, iterations: int,
-                                 step: float = 1e-4) -> tuple[np.ndarray, float, list[float]]:
-    """Minimise |r(x)|^2 over [0, 1]^n; r of a batch of points in one call.
-
-    Each evaluation simulates the point and its n finite-difference neighbours together (one
-    batched call); a rejected step only raises the damping.
-    """
-    n = x0.size
-
-    def evaluate(x):
-        h = np.where(x + step <= 1.0, step, -step)
-        batch = np.repeat(x[None, :], n + 1, axis=0)
-        batch[1:] += np.diag(h)
-        r = residuals(batch)
-        jac = ((r[1:] - r[0]) / h[:, None]).T
-        return r[0], jac
-
-    x = np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
-    r, jac = evaluate(x)
-    f = float(r @ r)
-    history = [f]
-    lam = 1e-3
-    for _ in range(iterations):
-        g = jac.T @ r
-        H = jac.T @ jac
-        scale = np.maximum(np.diag(H), 1e-30)
-        dx = np.linalg.solve(H + lam * np.diag(scale), -g)
-        x_new = np.clip(x + dx, 0.0, 1.0)
-        if np.max(np.abs(x_new - x)) < 1e-7:
-            break
-        r_new, jac_new = evaluate(x_new)
-        f_new = float(r_new @ r_new)
-        if f_new < f:
-            x, r, jac, f = x_new, r_new, jac_new, f_new
-            lam = max(lam / 3.0, 1e-9)
-        else:
-            lam *= 4.0
+        x = np.clip(start.astype(float), 0.0, 1.0)
+        free = np.ones(n, dtype=bool)
+        history: list[float] = []
+        lam = 1e-3
+        r, jac = evaluate(x, free)
+        f = float(r @ r)
         history.append(f)
-    return x, f, history
-
-
-def _healthy_prior(residuals, x: np.ndarray, f: float, n_samples: int,
-                   chi2: float) -> np.ndarray:
-    """Return to d = 0 every unit whose degree does not lower the objective significantly.
-
-    Candidates: x with any subset of its non-zero degrees set to 0. The sparsest candidate
-    whose objective exceeds f by at most chi2 * sigma^2 per zeroed unit is kept, sigma^2 being
-    the residual variance f / (n_samples - n).
-    """
-    nonzero = np.flatnonzero(x > 0)
-    if nonzero.size == 0 or chi2 == 0:
-        return x
-    candidates = []
-    for mask in range(1, 2**nonzero.size):
-        c = x.copy()
-        zeroed = [u for i, u in enumerate(nonzero) if mask >> i & 1]
-        c[zeroed] = 0.0
-        candidates.append((len(zeroed), c))
-    values = np.sum(residuals(np.array([c for _, c in candidates])) ** 2, axis=1)
-    sigma2 = f / max(n_samples - x.size, 1)
-    best = x
-    best_zeroed = 0
-    for (zeroed, c), value in zip(candidates, values, strict=True):
-        if value - f <= chi2 * sigma2 * zeroed and zeroed > best_zeroed:
-            best, best_zeroed = c, zeroed
-    return best
+        for phase in ("fit", "prior"):
+            for it in range(opt.refine_iterations):
+                g = jac[:, free]
+                scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), 1e-300))
+                a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
+                b = np.concatenate([-r, np.zeros(g.shape[1])])
+                dx = np.zeros(n)
+                dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]),
+                                      lsmr_tol="auto").x
+                if np.max(np.abs(dx)) < 1e-6:
+                    break
+                x_new = np.clip(x + dx, 0.0, 1.0)
+                r_new, jac_new = evaluate(x_new, free)
+                f_new = float(r_new @ r_new)
+                if f_new < f:
+                    gain = (f - f_new) / max(f, 1e-300)
+                    x, r, jac, f = x_new, r_new, jac_new, f_new
+                    lam = max(lam / 3.0, 1e-9)
+                else:
+                    gain = 1.0
+                    lam *= 4.0
+                history.append(f)
+                self.progress(f"refined: {phase} iteration {it + 1} objective {f:.4e}")
+                if gain < opt.refine_ftol:
+                    break
+            if phase == "prior":
+                break
+            # The healthy prior: units whose degree is not significant go back to 0, the
+            # rest is fitted again with them held there.
+            sigma2 = f / max(r.size - np.count_nonzero(x), 1)
+            gain_if_zeroed = (x**2) * np.sum(jac**2, axis=0)
+            healthy = (x > 0) & (gain_if_zeroed <= opt.healthy_prior_chi2 * sigma2)
+            if not np.any(healthy):
+                break
+            x[healthy] = 0.0
+            free = ~healthy
+            r, jac = evaluate(x, free)
+            f = float(r @ r)
+            history.append(f)
+        record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(history), x.copy())
+        self.progress(f"refined: objective {f:.4e} after {len(history) - 1} iterations")
+        return x, [record]

@@ -162,7 +162,7 @@ def accelerations(
 @njit(cache=True, fastmath=True, nogil=True)
 def zhai_run(
     X, V, A, A_prev, contact, first_step, step0, n_steps, h, psi, phi,
-    record_every, out_wheel_acc, out_contact, keep,
+    record_every, out_wheel_acc, out_contact, out_vehicle, keep,
     wheel_x, irregularity,
     vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
     rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t, pad_k, pad_c,
@@ -174,8 +174,9 @@ def zhai_run(
     """Advance the batch state (X, V, A, A_prev; n_dof x batch) by n_steps from step0.
 
     At every global step index that is a multiple of ``record_every`` the front-wheel
-    acceleration and the four contact forces are written to out_wheel_acc[r, :] and
-    out_contact[r, :, :] (r = 0, 1, ...). Returns the first-step flag to keep with the state.
+    acceleration, the four contact forces and the vehicle displacements are written to
+    out_wheel_acc[r, :], out_contact[r, :, :] and out_vehicle[r, :, :] (r = 0, 1, ...).
+    Returns the first-step flag to keep with the state.
     """
     n_dof, n_batch = X.shape
     h2 = h * h
@@ -211,5 +212,7 @@ def zhai_run(
                 out_wheel_acc[r, b] = A[6, b]
                 for j in range(4):
                     out_contact[r, b, j] = contact[j, b]
+                for i in range(N_VEHICLE):
+                    out_vehicle[r, b, i] = X[i, b]
             r += 1
     return first_step

@@ -107,6 +107,7 @@ class SimulationResult:
     wheel_acceleration: np.ndarray  # front wheel, m/s^2, (batch, n_samples)
     contact_force: np.ndarray  # N, (batch, n_samples, 4)
     state: SimulationState  # state after the last step
+    vehicle_displacement: np.ndarray  # m and rad, (batch, n_samples, 10), vehicle.py order
 
 
 def zhai_stability_limit(zeta: float, psi: float = 0.5, phi: float = 0.5) -> float:
@@ -578,21 +579,24 @@ class CoupledModel:
         n_batch = keep.shape[0]
         acc = np.zeros((n_samples, n_batch))
         force = np.zeros((n_samples, n_batch, 4))
+        vehicle_x = np.zeros((n_samples, n_batch, N_VEHICLE))
         initial_acc = state.A[:, 6].copy()
         initial_force = state.contact.copy()
+        initial_vehicle = state.X[:, :N_VEHICLE].copy()
         n_steps = n_samples * self.record_every
         ip = self.params.integration
         X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
         contact_t = _dof_major(state.contact)
         first = integration.zhai_run(
             X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps, self.h, ip.psi,
-            ip.phi, self.record_every, acc, force, _dof_major(keep),
+            ip.phi, self.record_every, acc, force, vehicle_x, _dof_major(keep),
             *self._kernel_args(), *self._work(n_batch),
         )
         state.X, state.V, state.A, state.A_prev = X.T.copy(), V.T.copy(), A.T.copy(), A_prev.T.copy()
         state.contact = contact_t.T.copy()
         acc = acc.T
         force = force.transpose(1, 0, 2)
+        vehicle_x = vehicle_x.transpose(1, 0, 2)
         state.step += n_steps
         state.first_step = bool(first) and n_steps == 0
         samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)
@@ -600,5 +604,6 @@ class CoupledModel:
             samples = np.concatenate([[first_sample], samples])
             acc = np.concatenate([initial_acc[:, None], acc], axis=1)
             force = np.concatenate([initial_force[:, None, :], force], axis=1)
+            vehicle_x = np.concatenate([initial_vehicle[:, None, :], vehicle_x], axis=1)
         return SimulationResult(self.time_s[samples], self.position_m[samples], acc, force,
-                                state)
+                                state, vehicle_x)

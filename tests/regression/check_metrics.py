@@ -1,6 +1,7 @@
 """Regression check of a metrics table against a committed reference.
 
     python tests/regression/check_metrics.py REFERENCE.csv NEW.csv [--paper]
+    python tests/regression/check_metrics.py NEW.csv --paper
 
 Both files are ``results/summary/metrics.csv`` tables (columns scenario, method, E, E_paper,
 max_abs_error, precision, recall, wall_time_s; one row per scenario and method, medians over
@@ -116,16 +117,18 @@ def compare(reference: dict[tuple[str, str], Row], new: dict[tuple[str, str], Ro
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("reference", help="committed reference metrics.csv")
-    parser.add_argument("new", help="metrics.csv of the run under test")
+    parser.add_argument("tables", nargs="+", metavar="CSV",
+                        help="REFERENCE.csv NEW.csv, or only NEW.csv with --paper")
     parser.add_argument("--paper", action="store_true",
                         help="also require E <= E_paper for the improved and refined rows")
     parser.add_argument("--time-factor", type=float,
                         help="also fail when a wall time exceeds this multiple of the reference")
     args = parser.parse_args(argv)
+    if len(args.tables) > 2 or (len(args.tables) == 1 and not args.paper):
+        parser.error("give REFERENCE.csv NEW.csv, or NEW.csv --paper")
     try:
-        reference = read_table(args.reference)
-        new = read_table(args.new)
+        new = read_table(args.tables[-1])
+        reference = read_table(args.tables[0]) if len(args.tables) == 2 else {}
     except (OSError, ValueError) as exc:
         print(f"check_metrics: error: {exc}", file=sys.stderr)
         return 2
@@ -134,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  ok    {line}")
     for line in failures:
         print(f"  WORSE {line}")
-    print(f"check_metrics: {len(reference)} reference rows, {len(failures)} failure(s) "
+    print(f"check_metrics: {len(reference)} reference rows, {len(new)} new rows, "
+          f"{len(failures)} failure(s) "
           f"(tolerances: E x {1 + E_REL_TOL:g} + {E_ABS_TOL:g}, max_abs_error + {MAX_ABS_TOL:g}, "
           "precision and recall must not drop)")
     return 1 if failures else 0

@@ -9,6 +9,9 @@ from snakemake.exceptions import WorkflowError
 RESULTS = config["results"].rstrip("/")
 SCENARIOS = config["scenarios"]
 MODEL_CONFIG = config["model_config"]
+# The defaults every model file overrides (the package reads them through a link): an input of
+# every cmdea job, so that a change reruns a study whose model_config is a partial file.
+DEFAULT_MODEL = "config/model.yaml"
 GA_SEEDS = list(
     range(config["ga"]["first_seed"], config["ga"]["first_seed"] + config["ga"]["seeds"])
 )

@@ -7,6 +7,7 @@ rule estimate:
     input:
         measured=lambda w: measured_file(w.scenario),
         model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
     output:
         f"{RESULTS}/estimate/{{scenario}}/{{method}}_seed{{seed}}.h5",
     log:

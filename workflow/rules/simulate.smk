@@ -7,6 +7,7 @@ rule irregularity:
     scenario with that spectrum."""
     input:
         model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
     output:
         f"{RESULTS}/irregularity/{{spectrum}}_seed{{seed}}.h5",
     log:
@@ -21,6 +22,7 @@ rule simulate:
     track (paper Sec. 2.6, Fig. 4): the 'measured' signal."""
     input:
         model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
         irregularity=lambda w: irregularity_file(w.scenario),
     output:
         f"{RESULTS}/simulate/{{scenario}}.h5",
@@ -57,6 +59,7 @@ rule effect_index:
     units (paper Eq. 12, Fig. 5), at the scenario's speed and spectrum."""
     input:
         model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
     output:
         f"{RESULTS}/effect/{{scenario}}.h5",
     log:

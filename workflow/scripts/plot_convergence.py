@@ -64,7 +64,8 @@ def plot_convergence(metrics_path: str, threshold: float = 0.05) -> plt.Figure:
         values = np.maximum(curve[generations], np.finfo(float).tiny)
         marker = "o" if generations.size == 1 else None
         ax.semilogy(generations, values, lw=1.2, marker=marker, label=label)
-    ax.set_xlabel("generation (-)")
+    ax.set_xlabel("generation (refinement passes: iteration) (-)" if any(passes)
+                  else "generation (-)")
     units = est["objective_units"].replace("^2", "²").replace("^4", "⁴")
     ax.set_ylabel(f"best objective O = Σ(Ã − A')² ({units})")
     method = wfio.METHOD_LABELS.get(metrics["method"], metrics["method"])
