@@ -41,7 +41,7 @@ def accelerations(
     pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
     ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
     support_shapes, support_shapes_t, hertz_g,
-    sin_table, work_rail, work_pad, work_support, work_ca,
+    sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
 ):  # pragma: no cover - compiled
     """Fill A and contact from X, V at time step ``step``.
 
@@ -49,7 +49,7 @@ def accelerations(
     (CA points x batch). The four large couplings (rail modes <-> pads, support modes <-> mortar
     points) are matrix products over the whole batch (BLAS); the work arrays are scratch:
     work_rail (rail modes x batch), work_pad (pads x batch), work_support (support modes x
-    batch), work_ca (CA points x batch).
+    batch), work_ca (CA points x batch), slab_pad and slab_ca (slab modes x batch).
     """
     n_batch = X.shape[1]
     n_rail = rail_omega2.shape[0]
@@ -85,13 +85,10 @@ def accelerations(
     # Hertz contact, loss of contact allowed.
     for j in range(4):
         for b in range(n_batch):
-            contact[j, b] = 0.0
-        for k in range(n_rail):
-            y = sin_table[j, k]
-            for b in range(n_batch):
-                contact[j, b] += y * q_rail[k, b]
-        for b in range(n_batch):
-            dz = X[6 + j, b] - contact[j, b] - irregularity[step, j]
+            w_rail = 0.0
+            for k in range(n_rail):
+                w_rail += sin_table[j, k] * q_rail[k, b]
+            dz = X[6 + j, b] - w_rail - irregularity[step, j]
             contact[j, b] = (dz / hertz_g) ** 1.5 if dz > 0.0 else 0.0
 
     # Vehicle: gravity, suspension, two wheel loads per wheelset.
@@ -117,6 +114,8 @@ def accelerations(
         w2 = slab_omega2[q % n_slab_modes]
         for b in range(n_batch):
             a_slab[q, b] = -w2 * q_slab[q, b]
+            slab_pad[q, b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+            slab_ca[q, b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     for k in range(n_support):
         w2 = support_omega2[k]
         dk = support_damping[k]
@@ -128,14 +127,13 @@ def accelerations(
     _matmul(pad_rail_shapes, work_rail, work_pad)
     for i in range(n_pads):
         s0 = pad_slab[i] * n_slab_modes
-        for m in range(n_slab_modes):
-            phi = pad_slab_shapes[i, m]
-            for b in range(n_batch):
-                work_pad[i, b] -= phi * (pad_k * q_slab[s0 + m, b] + pad_c * v_slab[s0 + m, b])
-        for m in range(n_slab_modes):
-            phi = pad_slab_shapes[i, m]
-            for b in range(n_batch):
-                a_slab[s0 + m, b] += phi * work_pad[i, b]
+        for b in range(n_batch):
+            f = work_pad[i, b]
+            for m in range(n_slab_modes):
+                f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, b]
+            work_pad[i, b] = f
+            for m in range(n_slab_modes):
+                a_slab[s0 + m, b] += pad_slab_shapes[i, m] * f
     _matmul(pad_rail_shapes_t, work_pad, work_rail)
     for k in range(n_rail):
         for b in range(n_batch):
@@ -148,7 +146,7 @@ def accelerations(
         for b in range(n_batch):
             f = -work_ca[c, b]
             for m in range(n_slab_modes):
-                f += ca_slab_shapes[c, m] * (ca_k * q_slab[s0 + m, b] + ca_c * v_slab[s0 + m, b])
+                f += ca_slab_shapes[c, m] * slab_ca[s0 + m, b]
             f *= keep[c, b]
             work_ca[c, b] = f
             for m in range(n_slab_modes):
@@ -169,7 +167,7 @@ def zhai_run(
     pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
     ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
     support_shapes, support_shapes_t, hertz_g,
-    sin_table, work_rail, work_pad, work_support, work_ca,
+    sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
 ):  # pragma: no cover - compiled
     """Advance the batch state (X, V, A, A_prev; n_dof x batch) by n_steps from step0.
 
@@ -205,7 +203,7 @@ def zhai_run(
             pad_k, pad_c, pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
             ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
             support_shapes, support_shapes_t, hertz_g,
-            sin_table, work_rail, work_pad, work_support, work_ca,
+            sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
         )
         if step % record_every == 0:
             for b in range(n_batch):

@@ -518,7 +518,9 @@ class CoupledModel:
     def _work(self, n_batch: int):
         return (np.zeros((4, self.n_rail)), np.zeros((self.n_rail, n_batch)),
                 np.zeros((self.pad_x.size, n_batch)), np.zeros((self.n_support, n_batch)),
-                np.zeros((self.ca_x.size, n_batch)))
+                np.zeros((self.ca_x.size, n_batch)),
+                np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
+                np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)))
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
