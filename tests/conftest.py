@@ -30,6 +30,10 @@ def smooth_model(short_params) -> CoupledModel:
 def rough_model(short_params) -> CoupledModel:
     from cmdea.irregularity import sample_profile
 
-    x, z = sample_profile("china", short_params.geometry.length,
-                          short_params.irregularity_spacing, np.random.default_rng(7))
+    x, z = sample_profile(
+        "china",
+        short_params.geometry.length,
+        short_params.irregularity_spacing,
+        np.random.default_rng(7),
+    )
     return CoupledModel(short_params, 300.0, x, z)

@@ -37,9 +37,9 @@ def _rail_deflection_under_load(model: CoupledModel, x0: float, load: float) -> 
     _, K, _ = model.linear_matrices()
     track = slice(10, None)
     y = np.zeros(K.shape[0] - 10)
-    y[: model.n_rail] = np.sqrt(2 / (model.params.track.rail_mass_per_length
-                                     * model.geometry.length)) * np.sin(
-        np.arange(1, model.n_rail + 1) * np.pi * x0 / model.geometry.length)
+    y[: model.n_rail] = np.sqrt(
+        2 / (model.params.track.rail_mass_per_length * model.geometry.length)
+    ) * np.sin(np.arange(1, model.n_rail + 1) * np.pi * x0 / model.geometry.length)
     q = np.linalg.solve(K[track, track], y * load)
     return float(y @ q)
 
@@ -54,12 +54,16 @@ def test_rail_deflection_matches_beam_on_elastic_foundation(short_params):
     tp = short_params.track
     model = CoupledModel(short_params, 300.0)
     # The model's rail modes and pads, the slab held fixed.
-    K = np.diag(model.rail_omega2) + tp.pad_stiffness * model.pad_rail_shapes.T @ model.pad_rail_shapes
+    K = (
+        np.diag(model.rail_omega2)
+        + tp.pad_stiffness * model.pad_rail_shapes.T @ model.pad_rail_shapes
+    )
     L = model.geometry.length
 
     def deflection(x0):
         y = np.sqrt(2 / (tp.rail_mass_per_length * L)) * np.sin(
-            np.arange(1, model.n_rail + 1) * np.pi * x0 / L)
+            np.arange(1, model.n_rail + 1) * np.pi * x0 / L
+        )
         return float(y @ np.linalg.solve(K, y * P))
 
     P = model.static_wheel_load
@@ -87,11 +91,14 @@ def test_full_track_deflection_is_bounded_by_series_support(short_params):
         return P * (k / (4 * ei)) ** 0.25 / (2 * k)
 
     k_pad = tp.pad_stiffness / tp.pad_spacing
-    k_series = 1 / (1 / k_pad + 1 / tp.ca_stiffness_per_length
-                    + 1 / tp.subgrade_stiffness_per_length)
+    k_series = 1 / (
+        1 / k_pad + 1 / tp.ca_stiffness_per_length + 1 / tp.subgrade_stiffness_per_length
+    )
     x = 19.5 + 5.5 * tp.pad_spacing
-    w = 0.5 * (_rail_deflection_under_load(model, x, P)
-               + _rail_deflection_under_load(model, x + tp.pad_spacing / 2, P))
+    w = 0.5 * (
+        _rail_deflection_under_load(model, x, P)
+        + _rail_deflection_under_load(model, x + tp.pad_spacing / 2, P)
+    )
     assert boef(k_pad) < w < boef(k_series)
 
 
@@ -112,7 +119,7 @@ def _damped_frequencies(model: CoupledModel) -> tuple[np.ndarray, np.ndarray]:
 def _fit_damped_sine(t, y):
     from scipy.optimize import curve_fit
 
-    y = y - y[-len(y) // 4:].mean()
+    y = y - y[-len(y) // 4 :].mean()
     spectrum = np.abs(np.fft.rfft(y * np.hanning(len(y)), n=8 * len(y)))
     f0 = np.fft.rfftfreq(8 * len(y), t[1] - t[0])[np.argmax(spectrum[1:]) + 1]
 
@@ -156,10 +163,16 @@ def test_vehicle_modes_are_plausible(short_params):
 
 def test_halving_the_time_step_changes_little(short_params, rough_model):
     """Wheel acceleration at h and h/2 (same rail modes): RMS difference < 2 % of the RMS."""
-    fine = CoupledModel(dataclasses.replace(
-        short_params, rail_modes=rough_model.n_rail,
-        integration=dataclasses.replace(short_params.integration, substeps_per_sample=2)),
-        300.0, rough_model.irregularity_x, rough_model.irregularity_z)
+    fine = CoupledModel(
+        dataclasses.replace(
+            short_params,
+            rail_modes=rough_model.n_rail,
+            integration=dataclasses.replace(short_params.integration, substeps_per_sample=2),
+        ),
+        300.0,
+        rough_model.irregularity_x,
+        rough_model.irregularity_z,
+    )
     a = rough_model.simulate().wheel_acceleration[0]
     b = fine.simulate().wheel_acceleration[0]
     assert a.shape == b.shape
@@ -176,8 +189,14 @@ def test_one_loose_unit_acts_locally(smooth_model):
     estimated[1, unit - 1] = 1.0
     result = smooth_model.simulate(full_damage(geo, estimated))
     start = geo.estimated_start + (unit - 1) * geo.unit_length
-    eu = effect_index(result.position_m, result.wheel_acceleration[0],
-                      result.wheel_acceleration[1], start, geo.unit_length, 4)
+    eu = effect_index(
+        result.position_m,
+        result.wheel_acceleration[0],
+        result.wheel_acceleration[1],
+        start,
+        geo.unit_length,
+        4,
+    )
     largest = max(eu[0], eu[1])
     assert eu[2] < min(eu[0], eu[1])
     assert eu[3] < 0.05 * largest
@@ -190,7 +209,7 @@ def test_batched_call_equals_one_at_a_time(rough_model):
     damage = np.where(rng.random((3, n)) < 0.2, rng.random((3, n)), 0.0)
     batch = rough_model.simulate(damage).wheel_acceleration
     for i in range(3):
-        single = rough_model.simulate(damage[i:i + 1]).wheel_acceleration[0]
+        single = rough_model.simulate(damage[i : i + 1]).wheel_acceleration[0]
         np.testing.assert_allclose(batch[i], single, rtol=0, atol=1e-9 * np.abs(single).max())
 
 
@@ -222,8 +241,9 @@ def test_force_evaluation_matches_assembled_matrices(smooth_model):
     mass, K, C = smooth_model.linear_matrices(damage)
     gravity = np.zeros(n)
     gravity[:10] = smooth_model.vehicle_gravity
-    np.testing.assert_allclose(A, (gravity - K @ X - C @ V) / mass, rtol=1e-9,
-                               atol=1e-9 * np.abs(A).max())
+    np.testing.assert_allclose(
+        A, (gravity - K @ X - C @ V) / mass, rtol=1e-9, atol=1e-9 * np.abs(A).max()
+    )
 
 
 def test_zhai_limit_of_an_undamped_mode_is_two():

@@ -38,11 +38,14 @@ def _profile(config: dict, spectrum: str, seed: int):
     from cmdea.config import model_parameters
 
     if spectrum not in irregularity.SPECTRA:
-        raise UsageError(f"--spectrum: {spectrum!r} is not one of {', '.join(irregularity.SPECTRA)}")
+        raise UsageError(
+            f"--spectrum: {spectrum!r} is not one of {', '.join(irregularity.SPECTRA)}"
+        )
     params = model_parameters(config)
     rng = np.random.default_rng(seed)
-    return irregularity.sample_profile(spectrum, params.geometry.length,
-                                       params.irregularity_spacing, rng)
+    return irregularity.sample_profile(
+        spectrum, params.geometry.length, params.irregularity_spacing, rng
+    )
 
 
 def _check_speed(speed: float) -> None:
@@ -59,6 +62,7 @@ def _progress(quiet: bool):
     def say(message: str) -> None:
         if not quiet:
             print(message, file=sys.stderr, flush=True)
+
     return say
 
 
@@ -102,14 +106,25 @@ def cmd_simulate(args) -> None:
     write_measured(
         args.output,
         config_text=yaml.safe_dump(config, sort_keys=False),
-        attrs={"speed_kmh": args.speed, "spectrum": spectrum, "seed": seed, "noise_level": 0.0,
-               "first_estimated_unit": params.geometry.first_estimated_unit,
-               "unit_length_m": params.geometry.unit_length, "rail_modes": model.n_rail,
-               "time_step_s": model.h},
-        time_s=result.time_s, position_m=result.position_m,
-        wheel_acceleration=result.wheel_acceleration[0], contact_force=result.contact_force[0],
-        sampling_rate_hz=params.integration.sampling_rate, damage=damage,
-        estimated_damage=estimated, irregularity_x=x, irregularity_z=z,
+        attrs={
+            "speed_kmh": args.speed,
+            "spectrum": spectrum,
+            "seed": seed,
+            "noise_level": 0.0,
+            "first_estimated_unit": params.geometry.first_estimated_unit,
+            "unit_length_m": params.geometry.unit_length,
+            "rail_modes": model.n_rail,
+            "time_step_s": model.h,
+        },
+        time_s=result.time_s,
+        position_m=result.position_m,
+        wheel_acceleration=result.wheel_acceleration[0],
+        contact_force=result.contact_force[0],
+        sampling_rate_hz=params.integration.sampling_rate,
+        damage=damage,
+        estimated_damage=estimated,
+        irregularity_x=x,
+        irregularity_z=z,
     )
 
 
@@ -136,8 +151,11 @@ def cmd_noise(args) -> None:
         sig = dst["signal"]
         rate = measured["sampling_rate_hz"]
         ds = sig.create_dataset("wheel_acceleration", data=noisy)
-        ds.attrs.update(units="m/s^2", sampling_rate_hz=rate,
-                        description="front wheelset vertical acceleration with measurement noise")
+        ds.attrs.update(
+            units="m/s^2",
+            sampling_rate_hz=rate,
+            description="front wheelset vertical acceleration with measurement noise",
+        )
         ds = sig.create_dataset("wheel_acceleration_clean", data=clean)
         ds.attrs.update(units="m/s^2", sampling_rate_hz=rate)
         dst.attrs["noise_level"] = args.level
@@ -164,15 +182,32 @@ def cmd_effect_index(args) -> None:
     estimated[1, unit - 1] = 1.0
     result = model.simulate(full_damage(geo, estimated))
     start = geo.estimated_start + (unit - 1) * geo.unit_length
-    index = effect_index(result.position_m, result.wheel_acceleration[0],
-                         result.wheel_acceleration[1], start, geo.unit_length, 5)
+    index = effect_index(
+        result.position_m,
+        result.wheel_acceleration[0],
+        result.wheel_acceleration[1],
+        start,
+        geo.unit_length,
+        5,
+    )
     with atomic_h5(args.output) as fh:
         fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
-        fh.attrs.update(speed_kmh=args.speed, spectrum=args.spectrum, seed=args.seed,
-                        unit=unit, unit_start_m=start, unit_length_m=geo.unit_length)
+        fh.attrs.update(
+            speed_kmh=args.speed,
+            spectrum=args.spectrum,
+            seed=args.seed,
+            unit=unit,
+            unit_start_m=start,
+            unit_length_m=geo.unit_length,
+        )
         grp = fh.create_group("effect")
-        write_dataset(grp, "index", index[1:], "m^2/s^4",
-                      description="eu_i of the 1st..5th preceding unit (paper Eq. 12)")
+        write_dataset(
+            grp,
+            "index",
+            index[1:],
+            "m^2/s^4",
+            description="eu_i of the 1st..5th preceding unit (paper Eq. 12)",
+        )
         write_dataset(grp, "index_own_unit", index[0], "m^2/s^4")
         write_dataset(grp, "preceding_unit", np.arange(1, 6), "1")
         write_dataset(grp, "position_m", result.position_m, "m")
@@ -200,27 +235,43 @@ def cmd_estimate(args) -> None:
         raise UsageError(f"{args.input}: /signal/wheel_acceleration holds NaN or infinite samples")
     rate = measured["sampling_rate_hz"]
     if abs(rate - params.integration.sampling_rate) > 1e-9 * rate:
-        raise UsageError(f"{args.input}: sampling_rate_hz {rate:g} disagrees with the config's "
-                         f"integration.sampling_rate {params.integration.sampling_rate:g}")
+        raise UsageError(
+            f"{args.input}: sampling_rate_hz {rate:g} disagrees with the config's "
+            f"integration.sampling_rate {params.integration.sampling_rate:g}"
+        )
     speed = float(measured["attrs"]["speed_kmh"])
     _check_speed(speed)
+    profile_end = float(measured["irregularity/x_m"][-1])
+    if profile_end < params.geometry.length - 1e-6:
+        raise UsageError(
+            f"{args.input}: the measured track is {profile_end:g} m long, the "
+            f"config's model {params.geometry.length:g} m; estimate with the "
+            "--config the file was simulated with"
+        )
     # Like the paper, the speed and the rail profile are taken as known: in the field they come
     # from the train's odometry and a track recording car.
-    model = _build_model(config, speed, measured["irregularity/x_m"],
-                         measured["irregularity/z_m"])
+    model = _build_model(config, speed, measured["irregularity/x_m"], measured["irregularity/z_m"])
     if acc.size < model.n_samples:
-        raise UsageError(f"{args.input}: the signal has {acc.size} samples, too short to cover "
-                         f"the estimated units ({model.n_samples} needed at {speed:g} km/h)")
+        raise UsageError(
+            f"{args.input}: the signal has {acc.size} samples, too short to cover "
+            f"the estimated units ({model.n_samples} needed at {speed:g} km/h)"
+        )
     position = measured["signal/position_m"]
-    if position.size < model.n_samples or np.max(np.abs(
-            position[: model.n_samples] - model.position_m)) > 1e-6:
-        raise UsageError(f"{args.input}: /signal/position_m disagrees with the model's pass at "
-                         f"{speed:g} km/h (front wheel from {model.front_start:.3f} m); the "
-                         "speed, geometry or sampling rate of the file and the config differ")
+    if (
+        position.size < model.n_samples
+        or np.max(np.abs(position[: model.n_samples] - model.position_m)) > 1e-6
+    ):
+        raise UsageError(
+            f"{args.input}: /signal/position_m disagrees with the model's pass at "
+            f"{speed:g} km/h (front wheel from {model.front_start:.3f} m); the "
+            "speed, geometry or sampling rate of the file and the config differ"
+        )
     known = measured["track/damage"]
     if known is not None and known.size != params.geometry.n_units:
-        raise UsageError(f"{args.input}: /track/damage has {known.size} units, the config's "
-                         f"track {params.geometry.n_units}")
+        raise UsageError(
+            f"{args.input}: /track/damage has {known.size} units, the config's "
+            f"track {params.geometry.n_units}"
+        )
     say = _progress(args.quiet)
     estimator = Estimator(model, acc, known, options, progress=say)
     say(f"estimate: {args.method}, {params.geometry.n_estimated} units, seed {args.seed}")
@@ -234,33 +285,59 @@ def cmd_estimate(args) -> None:
     phase_units = np.array([[p.units[0], p.units[-1]] for p in result.phases])
     with atomic_h5(args.output) as fh:
         fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
-        fh.attrs.update(method=args.method, seed=args.seed, speed_kmh=speed,
-                        spectrum=str(measured["attrs"].get("spectrum", "")),
-                        noise_level=float(measured["attrs"].get("noise_level", 0.0)),
-                        wall_time_s=result.wall_time_s,
-                        n_forward_evaluations=result.n_forward_evaluations,
-                        n_simulated_samples=result.n_simulated_samples,
-                        source_file=str(args.input))
+        fh.attrs.update(
+            method=args.method,
+            seed=args.seed,
+            speed_kmh=speed,
+            spectrum=str(measured["attrs"].get("spectrum", "")),
+            noise_level=float(measured["attrs"].get("noise_level", 0.0)),
+            wall_time_s=result.wall_time_s,
+            n_forward_evaluations=result.n_forward_evaluations,
+            n_simulated_samples=result.n_simulated_samples,
+            source_file=str(args.input),
+        )
         for key, value in scores.items():
             fh.attrs[key] = value
         est = fh.create_group("estimate")
-        write_dataset(est, "damage", result.damage, "1",
-                      description="estimated disengagement degree of units 1..N")
+        write_dataset(
+            est,
+            "damage",
+            result.damage,
+            "1",
+            description="estimated disengagement degree of units 1..N",
+        )
         if truth is not None:
             write_dataset(est, "true_damage", truth, "1")
         if result.improved_damage is not None:
-            write_dataset(est, "improved_damage", result.improved_damage, "1",
-                          description="the phased GA estimate the refinement started from")
+            write_dataset(
+                est,
+                "improved_damage",
+                result.improved_damage,
+                "1",
+                description="the phased GA estimate the refinement started from",
+            )
         hist = est.create_group("history")
-        write_dataset(hist, "best_objective", history, "m^2/s^4",
-                      description="best objective per generation (GA phases) or iteration "
-                      "(refinement), one row per phase, NaN-padded")
-        write_dataset(hist, "phase_units", phase_units, "1",
-                      description="first and last estimated unit of each phase (1-based)")
+        write_dataset(
+            hist,
+            "best_objective",
+            history,
+            "m^2/s^4",
+            description="best objective per generation (GA phases) or iteration "
+            "(refinement), one row per phase, NaN-padded",
+        )
+        write_dataset(
+            hist,
+            "phase_units",
+            phase_units,
+            "1",
+            description="first and last estimated unit of each phase (1-based)",
+        )
         write_dataset(hist, "early_exit", np.array([p.early_exit for p in result.phases]), "1")
     if scores:
-        say(f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
-            f"{result.wall_time_s:.1f} s, {result.n_forward_evaluations} simulations")
+        say(
+            f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
+            f"{result.wall_time_s:.1f} s, {result.n_forward_evaluations} simulations"
+        )
 
 
 def cmd_bench(args) -> None:
@@ -268,8 +345,9 @@ def cmd_bench(args) -> None:
 
     from cmdea.bench import run_bench
 
-    report = run_bench(quick=args.quick, include_estimation=not args.no_estimation,
-                       progress=_progress(args.quiet))
+    report = run_bench(
+        quick=args.quick, include_estimation=not args.no_estimation, progress=_progress(args.quiet)
+    )
     json.dump(report, sys.stdout, indent=2)
     sys.stdout.write("\n")
 
@@ -285,8 +363,11 @@ def build_parser() -> argparse.ArgumentParser:
         if speed:
             p.add_argument("--speed", type=float, default=300.0, help="km/h (default 300)")
         if spectrum:
-            p.add_argument("--spectrum", default="china",
-                           help="china | german-low | german-high | none (default china)")
+            p.add_argument(
+                "--spectrum",
+                default="china",
+                help="china | german-low | german-high | none (default china)",
+            )
             p.add_argument("--seed", type=int, default=0, help="irregularity seed (default 0)")
 
     p = sub.add_parser("irregularity", help="sample a rail profile")

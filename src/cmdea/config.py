@@ -37,8 +37,9 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
         except OSError as exc:
             raise ConfigError(f"--config: cannot read {path}: {exc.strerror}") from None
         except yaml.YAMLError as exc:
-            raise ConfigError(f"--config: {path} is not valid YAML ({exc.__class__.__name__})"
-                              ) from None
+            raise ConfigError(
+                f"--config: {path} is not valid YAML ({exc.__class__.__name__})"
+            ) from None
         if not isinstance(user, dict):
             raise ConfigError(f"--config: {path} must hold a mapping of sections")
         config = merge(config, user)
@@ -77,9 +78,10 @@ def _number(value: Any) -> Any:
 
 def values(config: dict) -> dict[str, dict[str, Any]]:
     """Strip units and sources: {section: {key: value}}."""
-    return {sec: {k: _number(v["value"] if isinstance(v, dict) else v)
-                  for k, v in entries.items()}
-            for sec, entries in config.items()}
+    return {
+        sec: {k: _number(v["value"] if isinstance(v, dict) else v) for k, v in entries.items()}
+        for sec, entries in config.items()
+    }
 
 
 def _positive(v: dict, section: str, key: str, integer: bool = False, zero_ok: bool = False):
@@ -118,8 +120,10 @@ def model_parameters(config: dict) -> ModelParameters:
     unit_length = pos("ca_mortar", "unit_length")
     pad_spacing = pos("rail_pad", "spacing")
     if abs(units_per_slab * unit_length - slab_length) > 1e-9:
-        raise ConfigError("ca_mortar.unit_length: units_per_slab x unit_length must equal "
-                          f"slab.length ({slab_length} m)")
+        raise ConfigError(
+            "ca_mortar.unit_length: units_per_slab x unit_length must equal "
+            f"slab.length ({slab_length} m)"
+        )
     pads_per_slab = slab_length / pad_spacing
     if abs(pads_per_slab - round(pads_per_slab)) > 1e-9:
         raise ConfigError("rail_pad.spacing: a slab must hold a whole number of pad bays")
@@ -169,16 +173,28 @@ def model_parameters(config: dict) -> ModelParameters:
     if tread not in ("worn", "conical"):
         raise ConfigError(f"contact.tread: {tread!r} must be worn or conical")
     return ModelParameters(
-        vehicle=vp, track=tp, geometry=geometry, integration=ip, rail_modes=rail_modes,
-        tread=tread, gravity=pos("contact", "gravity"),
+        vehicle=vp,
+        track=tp,
+        geometry=geometry,
+        integration=ip,
+        rail_modes=rail_modes,
+        tread=tread,
+        gravity=pos("contact", "gravity"),
         rear_wheel_start=pos("geometry", "rear_wheel_start"),
         end_margin=pos("geometry", "end_margin", zero_ok=True),
         irregularity_spacing=pos("irregularity", "sample_spacing"),
     )
 
 
-__all__ = ["ConfigError", "ModelError", "load_config", "model_parameters", "merge", "values",
-           "default_config_path"]
+__all__ = [
+    "ConfigError",
+    "ModelError",
+    "load_config",
+    "model_parameters",
+    "merge",
+    "values",
+    "default_config_path",
+]
 
 
 def estimation_options(config: dict, max_generations: int | None = None):
@@ -189,11 +205,17 @@ def estimation_options(config: dict, max_generations: int | None = None):
     v = values(config)["estimation"]
 
     def whole(key):
-        value = v[key] if not (key == "max_generations" and max_generations is not None) \
+        value = (
+            v[key]
+            if not (key == "max_generations" and max_generations is not None)
             else max_generations
+        )
         if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
-            name = "--generations" if key == "max_generations" and max_generations is not None \
+            name = (
+                "--generations"
+                if key == "max_generations" and max_generations is not None
                 else f"estimation.{key}"
+            )
             raise ConfigError(f"{name}: {value!r} must be a whole number")
         return int(value)
 

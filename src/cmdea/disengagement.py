@@ -33,7 +33,9 @@ def parse_damage_spec(spec: str | None, n_estimated: int) -> np.ndarray:
         if not 1 <= unit <= n_estimated:
             raise DamageSpecError(f"--damage: unit {unit} is outside 1..{n_estimated}")
         if not (np.isfinite(degree) and 0.0 <= degree <= 1.0):
-            raise DamageSpecError(f"--damage: degree {degree_text} of unit {unit} is outside [0, 1]")
+            raise DamageSpecError(
+                f"--damage: degree {degree_text} of unit {unit} is outside [0, 1]"
+            )
         d[unit - 1] = degree
     return d
 
@@ -43,24 +45,38 @@ def format_damage_spec(estimated: np.ndarray, tol: float = 0.0) -> str:
     return ",".join(f"{i + 1}:{v:g}" for i, v in enumerate(estimated) if v > tol)
 
 
-def full_damage(geometry: TrackGeometry, estimated: np.ndarray,
-                known: np.ndarray | None = None) -> np.ndarray:
+def full_damage(
+    geometry: TrackGeometry, estimated: np.ndarray, known: np.ndarray | None = None
+) -> np.ndarray:
     """Model damage vector (all units) from the estimated units; known units default to 0."""
     estimated = np.asarray(estimated, dtype=float)
-    out = np.zeros(estimated.shape[:-1] + (geometry.n_units,)) if known is None else (
-        np.array(np.broadcast_to(known, estimated.shape[:-1] + (geometry.n_units,)), dtype=float))
+    out = (
+        np.zeros(estimated.shape[:-1] + (geometry.n_units,))
+        if known is None
+        else (
+            np.array(
+                np.broadcast_to(known, estimated.shape[:-1] + (geometry.n_units,)), dtype=float
+            )
+        )
+    )
     first = geometry.first_estimated_unit
-    out[..., first:first + geometry.n_estimated] = estimated
+    out[..., first : first + geometry.n_estimated] = estimated
     return out
 
 
 def estimated_part(geometry: TrackGeometry, damage: np.ndarray) -> np.ndarray:
     first = geometry.first_estimated_unit
-    return np.asarray(damage)[..., first:first + geometry.n_estimated]
+    return np.asarray(damage)[..., first : first + geometry.n_estimated]
 
 
-def effect_index(position_m: np.ndarray, healthy: np.ndarray, damaged: np.ndarray,
-                 unit_start: float, unit_length: float, n_preceding: int = 5) -> np.ndarray:
+def effect_index(
+    position_m: np.ndarray,
+    healthy: np.ndarray,
+    damaged: np.ndarray,
+    unit_start: float,
+    unit_length: float,
+    n_preceding: int = 5,
+) -> np.ndarray:
     """Paper Eq. 12: eu_i = sum over the samples of the i-th preceding unit of (A - A0)^2.
 
     Index 0 is the disengaged unit itself, then its 1st .. n-th preceding units (the units the

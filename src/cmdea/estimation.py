@@ -62,27 +62,39 @@ class EstimationOptions:
         if not (isinstance(self.units_per_phase, int) and self.units_per_phase >= 1):
             raise ValueError(f"estimation.units_per_phase: {self.units_per_phase} must be >= 1")
         if not (isinstance(self.phase_units, int) and self.phase_units >= self.units_per_phase):
-            raise ValueError(f"estimation.phase_units: {self.phase_units} must be >= "
-                             f"units_per_phase ({self.units_per_phase})")
-        if not (isinstance(self.compare_units, int)
-                and self.phase_units - self.units_per_phase < self.compare_units
-                <= self.phase_units):
-            raise ValueError(f"estimation.compare_units: {self.compare_units} must be in "
-                             f"{self.phase_units - self.units_per_phase + 1}..{self.phase_units}")
+            raise ValueError(
+                f"estimation.phase_units: {self.phase_units} must be >= "
+                f"units_per_phase ({self.units_per_phase})"
+            )
+        if not (
+            isinstance(self.compare_units, int)
+            and self.phase_units - self.units_per_phase < self.compare_units <= self.phase_units
+        ):
+            raise ValueError(
+                f"estimation.compare_units: {self.compare_units} must be in "
+                f"{self.phase_units - self.units_per_phase + 1}..{self.phase_units}"
+            )
         if not (np.isfinite(self.initial_prior_beta) and self.initial_prior_beta >= 1.0):
-            raise ValueError(f"estimation.initial_prior_beta: {self.initial_prior_beta} must be "
-                             ">= 1 (1 = uniform)")
+            raise ValueError(
+                f"estimation.initial_prior_beta: {self.initial_prior_beta} must be "
+                ">= 1 (1 = uniform)"
+            )
         for name in ("settle_units", "refine_iterations"):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 0):
                 raise ValueError(f"estimation.{name}: {value} must be a whole number >= 0")
-        if not (isinstance(self.refine_colour_spacing, int)
-                and self.refine_colour_spacing > self.phase_units - self.units_per_phase + 1):
-            raise ValueError(f"estimation.refine_colour_spacing: {self.refine_colour_spacing} "
-                             "must exceed the units a loose unit reaches ahead of itself")
+        if not (
+            isinstance(self.refine_colour_spacing, int)
+            and self.refine_colour_spacing > self.phase_units - self.units_per_phase + 1
+        ):
+            raise ValueError(
+                f"estimation.refine_colour_spacing: {self.refine_colour_spacing} "
+                "must exceed the units a loose unit reaches ahead of itself"
+            )
         if not (np.isfinite(self.healthy_prior_chi2) and self.healthy_prior_chi2 >= 0):
-            raise ValueError(f"estimation.healthy_prior_chi2: {self.healthy_prior_chi2} "
-                             "must be >= 0")
+            raise ValueError(
+                f"estimation.healthy_prior_chi2: {self.healthy_prior_chi2} must be >= 0"
+            )
 
 
 @dataclass
@@ -107,9 +119,14 @@ class EstimationResult:
 class Estimator:
     """Estimates the degrees of the model's estimated units from one measured signal."""
 
-    def __init__(self, model: CoupledModel, measured: np.ndarray,
-                 known_damage: np.ndarray | None = None,
-                 options: EstimationOptions | None = None, progress: Progress | None = None):
+    def __init__(
+        self,
+        model: CoupledModel,
+        measured: np.ndarray,
+        known_damage: np.ndarray | None = None,
+        options: EstimationOptions | None = None,
+        progress: Progress | None = None,
+    ):
         self.model = model
         self.geometry = model.geometry
         self.options = options or EstimationOptions()
@@ -118,17 +135,21 @@ class Estimator:
         if measured.ndim != 1:
             raise ValueError("measured: must be a 1-D signal")
         if measured.size < model.n_samples:
-            raise ValueError(f"measured: {measured.size} samples do not cover the estimated "
-                             f"units ({model.n_samples} needed)")
+            raise ValueError(
+                f"measured: {measured.size} samples do not cover the estimated "
+                f"units ({model.n_samples} needed)"
+            )
         if not np.all(np.isfinite(measured)):
             raise ValueError("measured: the signal holds NaN or infinite samples")
         self.measured = measured[: model.n_samples]
         geo = self.geometry
         if geo.n_estimated % self.options.units_per_phase:
-            raise ValueError(f"estimation.units_per_phase: {self.options.units_per_phase} does "
-                             f"not divide the {geo.n_estimated} estimated units")
+            raise ValueError(
+                f"estimation.units_per_phase: {self.options.units_per_phase} does "
+                f"not divide the {geo.n_estimated} estimated units"
+            )
         base = np.zeros(geo.n_units) if known_damage is None else np.array(known_damage, float)
-        base[geo.first_estimated_unit: geo.first_estimated_unit + geo.n_estimated] = 0.0
+        base[geo.first_estimated_unit : geo.first_estimated_unit + geo.n_estimated] = 0.0
         self.known = base
         self.progress = progress or (lambda message: None)
         self.n_evaluations = 0
@@ -150,22 +171,23 @@ class Estimator:
         estimated = np.atleast_2d(estimated)
         out = np.repeat(self.known[None, :], estimated.shape[0], axis=0)
         f = self.geometry.first_estimated_unit
-        out[:, f: f + self.geometry.n_estimated] = estimated
+        out[:, f : f + self.geometry.n_estimated] = estimated
         return out
 
-    def simulate(self, estimated: np.ndarray, state: SimulationState,
-                 n_samples: int) -> np.ndarray:
+    def simulate(self, estimated: np.ndarray, state: SimulationState, n_samples: int) -> np.ndarray:
         """Wheel acceleration (batch x n_samples) after ``state`` for each damage row."""
         damage = self.full(estimated)
-        start = state if state.batch_size == damage.shape[0] else state.select(
-            [0] * damage.shape[0])
+        start = (
+            state if state.batch_size == damage.shape[0] else state.select([0] * damage.shape[0])
+        )
         result = self.model.simulate(damage, start, n_samples=n_samples)
         self.n_evaluations += damage.shape[0]
         self.n_samples_simulated += damage.shape[0] * n_samples
         return result.wheel_acceleration
 
-    def advance(self, estimated: np.ndarray, state: SimulationState,
-                n_samples: int) -> SimulationState:
+    def advance(
+        self, estimated: np.ndarray, state: SimulationState, n_samples: int
+    ) -> SimulationState:
         """The state ``n_samples`` later, simulated with one estimated damage vector."""
         result = self.model.simulate(self.full(estimated), state, n_samples=n_samples)
         self.n_evaluations += 1
@@ -182,12 +204,16 @@ class Estimator:
     @property
     def lead_units(self) -> int:
         """Known units before estimated unit 1 that a simulation may start at."""
-        return self.geometry.first_estimated_unit - int(np.ceil(
-            (self.model.front_start + 1e-9) / self.geometry.unit_length))
+        return self.geometry.first_estimated_unit - int(
+            np.ceil((self.model.front_start + 1e-9) / self.geometry.unit_length)
+        )
 
     def phases(self) -> list[tuple[int, int]]:
         """(first estimated index, window start index) of each phase, 0-based."""
-        per, lead = self.options.units_per_phase, self.options.phase_units - self.options.units_per_phase
+        per, lead = (
+            self.options.units_per_phase,
+            self.options.phase_units - self.options.units_per_phase,
+        )
         return [(first, first - lead) for first in range(0, self.geometry.n_estimated, per)]
 
     def window_samples(self, window_start: int, window_end: int) -> tuple[int, int]:
@@ -214,8 +240,15 @@ class Estimator:
             improved, phases = self._improved(rng)
             damage, refine_phases = self._refine(improved)
             phases = phases + refine_phases
-        return EstimationResult(damage, method, phases, self.n_evaluations,
-                                self.n_samples_simulated, time.perf_counter() - t0, improved)
+        return EstimationResult(
+            damage,
+            method,
+            phases,
+            self.n_evaluations,
+            self.n_samples_simulated,
+            time.perf_counter() - t0,
+            improved,
+        )
 
     def _improved(self, rng: np.random.Generator) -> tuple[np.ndarray, list[PhaseRecord]]:
         opt = self.options
@@ -237,12 +270,10 @@ class Estimator:
                 s0, n_sim = self.window_samples(sim_start, first + per + 1)
             if state is None:
                 state = self.lead_state(estimate, s0)
-            target = self.measured[s0 + 1: s0 + 1 + n_sim]
-            n_cmp = n_sim
+            target = self.measured[s0 + 1 : s0 + 1 + n_sim]
             units = np.arange(first, first + per)
 
-            def objective(population, units=units, state=state, n_sim=n_sim, target=target,
-                          c0=c0):
+            def objective(population, units=units, state=state, n_sim=n_sim, target=target, c0=c0):
                 trial = np.repeat(estimate[None, :], population.shape[0], axis=0)
                 trial[:, units] = population
                 acc = self.simulate(trial, state, n_sim)
@@ -250,23 +281,40 @@ class Estimator:
 
             def report(generation, best_f, best_x, k=k, units=units):
                 if generation % 10 == 0:
-                    self.progress(f"improved: phase {k + 1}/{len(plan)} units "
-                                  f"{units[0] + 1}-{units[-1] + 1} generation {generation} "
-                                  f"best objective {best_f:.4e}")
+                    self.progress(
+                        f"improved: phase {k + 1}/{len(plan)} units "
+                        f"{units[0] + 1}-{units[-1] + 1} generation {generation} "
+                        f"best objective {best_f:.4e}"
+                    )
 
             initial = np.zeros((opt.ga.population_size, per))
             # The a-priori probability that mortar is healthy: the first seed is [0, 0] and the
             # others are drawn from Beta(1, beta) (beta = 1: uniform in [0, 1]).
             initial[1:] = rng.beta(1.0, opt.initial_prior_beta, size=(initial.shape[0] - 1, per))
-            result = minimize_ga(objective, per, rng, bounds=(0.0, 1.0), options=opt.ga,
-                                 initial_population=initial,
-                                 early_exit_if_first_best=opt.early_exit, callback=report)
+            result = minimize_ga(
+                objective,
+                per,
+                rng,
+                bounds=(0.0, 1.0),
+                options=opt.ga,
+                initial_population=initial,
+                early_exit_if_first_best=opt.early_exit,
+                callback=report,
+            )
             estimate[units] = result.x
-            records.append(PhaseRecord(tuple(units + 1), np.asarray(result.history_best),
-                                       result.x.copy(), bool(result.early_exit)))
-            self.progress(f"improved: phase {k + 1}/{len(plan)} units {units[0] + 1}-"
-                          f"{units[-1] + 1}: d = {np.array2string(result.x, precision=4)} "
-                          f"({'prior [0, 0] kept' if result.early_exit else f'{result.nit} generations'})")
+            records.append(
+                PhaseRecord(
+                    tuple(units + 1),
+                    np.asarray(result.history_best),
+                    result.x.copy(),
+                    bool(result.early_exit),
+                )
+            )
+            self.progress(
+                f"improved: phase {k + 1}/{len(plan)} units {units[0] + 1}-"
+                f"{units[-1] + 1}: d = {np.array2string(result.x, precision=4)} "
+                f"({'prior [0, 0] kept' if result.early_exit else f'{result.nit} generations'})"
+            )
             if k + 1 < len(plan):
                 next_start = max(plan[k + 1][1] - opt.settle_units, -self.lead_units)
                 s_next = self.sample_at(self.unit_position(next_start))
@@ -278,7 +326,7 @@ class Estimator:
         lead = self.options.phase_units - self.options.units_per_phase
         s0, n_cmp = self.window_samples(-lead, n)
         state = self.lead_state(np.zeros(n), s0)
-        target = self.measured[s0 + 1: s0 + 1 + n_cmp]
+        target = self.measured[s0 + 1 : s0 + 1 + n_cmp]
 
         def objective(population):
             acc = self.simulate(population, state, n_cmp)
@@ -287,10 +335,12 @@ class Estimator:
         def report(generation, best_f, best_x):
             self.progress(f"regular: generation {generation} best objective {best_f:.4e}")
 
-        result = minimize_ga(objective, n, rng, bounds=(0.0, 1.0), options=self.options.ga,
-                             callback=report)
-        return result.x.copy(), [PhaseRecord(tuple(range(1, n + 1)),
-                                             np.asarray(result.history_best), result.x.copy())]
+        result = minimize_ga(
+            objective, n, rng, bounds=(0.0, 1.0), options=self.options.ga, callback=report
+        )
+        return result.x.copy(), [
+            PhaseRecord(tuple(range(1, n + 1)), np.asarray(result.history_best), result.x.copy())
+        ]
 
     def _refine(self, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRecord]]:
         """Bounded Levenberg-Marquardt on all units at once over the whole pass.
@@ -312,12 +362,13 @@ class Estimator:
         c0 = self.sample_at(self.unit_position(-lead)) - s0
         n_sim = self.model.n_samples - 1 - s0
         state = self.lead_state(np.zeros(n), s0)
-        target = self.measured[s0 + 1: s0 + 1 + n_sim][c0:]
-        positions = self.model.position_m[s0 + 1: s0 + 1 + n_sim][c0:]
+        target = self.measured[s0 + 1 : s0 + 1 + n_sim][c0:]
+        positions = self.model.position_m[s0 + 1 : s0 + 1 + n_sim][c0:]
         spacing = min(opt.refine_colour_spacing, n)
         back = lead + 1  # samples a unit affects before it: its preceding units
-        unit_of_sample = np.floor((positions - self.geometry.estimated_start)
-                                  / self.geometry.unit_length + back).astype(int)
+        unit_of_sample = np.floor(
+            (positions - self.geometry.estimated_start) / self.geometry.unit_length + back
+        ).astype(int)
         step = 1e-4
 
         def evaluate(x, free):
@@ -354,8 +405,7 @@ class Estimator:
                 a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
                 b = np.concatenate([-r, np.zeros(g.shape[1])])
                 dx = np.zeros(n)
-                dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]),
-                                      lsmr_tol="auto").x
+                dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]), lsmr_tol="auto").x
                 if np.max(np.abs(dx)) < 1e-6:
                     break
                 x_new = np.clip(x + dx, 0.0, 1.0)

@@ -80,43 +80,81 @@ def read_measured(path: str | Path) -> dict:
         out["sampling_rate_hz"] = float(acc.attrs["sampling_rate_hz"])
         for name in ("track/damage", "track/estimated_damage", "signal/wheel_acceleration_clean"):
             out[name] = fh[name][()] if name in fh else None
-        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v)
-                        for k, v in fh.attrs.items()}
+        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh.attrs.items()}
     for key in ("speed_kmh", "config"):
         if key not in out["attrs"]:
             raise InputFileError(f"{path}: root attribute {key!r} is missing")
     return out
 
 
-def write_measured(path: str | Path, *, config_text: str, attrs: dict, time_s, position_m,
-                   wheel_acceleration, contact_force, sampling_rate_hz: float, damage,
-                   estimated_damage, irregularity_x, irregularity_z,
-                   wheel_acceleration_clean=None) -> None:
+def write_measured(
+    path: str | Path,
+    *,
+    config_text: str,
+    attrs: dict,
+    time_s,
+    position_m,
+    wheel_acceleration,
+    contact_force,
+    sampling_rate_hz: float,
+    damage,
+    estimated_damage,
+    irregularity_x,
+    irregularity_z,
+    wheel_acceleration_clean=None,
+) -> None:
     with atomic_h5(path) as fh:
         fh.attrs["config"] = config_text
         for key, value in attrs.items():
             fh.attrs[key] = value
         sig = fh.create_group("signal")
-        write_dataset(sig, "wheel_acceleration", wheel_acceleration, "m/s^2",
-                      sampling_rate_hz=sampling_rate_hz,
-                      description="front wheelset vertical acceleration, positive downward")
+        write_dataset(
+            sig,
+            "wheel_acceleration",
+            wheel_acceleration,
+            "m/s^2",
+            sampling_rate_hz=sampling_rate_hz,
+            description="front wheelset vertical acceleration, positive downward",
+        )
         if wheel_acceleration_clean is not None:
-            write_dataset(sig, "wheel_acceleration_clean", wheel_acceleration_clean, "m/s^2",
-                          sampling_rate_hz=sampling_rate_hz)
-        write_dataset(sig, "position_m", position_m, "m",
-                      description="front wheel position along the track")
+            write_dataset(
+                sig,
+                "wheel_acceleration_clean",
+                wheel_acceleration_clean,
+                "m/s^2",
+                sampling_rate_hz=sampling_rate_hz,
+            )
+        write_dataset(
+            sig, "position_m", position_m, "m", description="front wheel position along the track"
+        )
         write_dataset(sig, "time_s", time_s, "s")
-        write_dataset(sig, "contact_force_n", contact_force, "N",
-                      description="wheel-rail force of wheels 1-4 (front to rear), one rail")
+        write_dataset(
+            sig,
+            "contact_force_n",
+            contact_force,
+            "N",
+            description="wheel-rail force of wheels 1-4 (front to rear), one rail",
+        )
         trk = fh.create_group("track")
-        write_dataset(trk, "damage", damage, "1",
-                      description="disengagement degree d of every CA mortar unit of the model")
-        write_dataset(trk, "estimated_damage", estimated_damage, "1",
-                      description="d of the estimated units (paper numbering 1..N)")
+        write_dataset(
+            trk,
+            "damage",
+            damage,
+            "1",
+            description="disengagement degree d of every CA mortar unit of the model",
+        )
+        write_dataset(
+            trk,
+            "estimated_damage",
+            estimated_damage,
+            "1",
+            description="d of the estimated units (paper numbering 1..N)",
+        )
         irr = fh.create_group("irregularity")
         write_dataset(irr, "x_m", irregularity_x, "m")
-        write_dataset(irr, "z_m", irregularity_z, "m",
-                      description="vertical rail profile, positive downward")
+        write_dataset(
+            irr, "z_m", irregularity_z, "m", description="vertical rail profile, positive downward"
+        )
 
 
 def read_irregularity(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict]:

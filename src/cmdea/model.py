@@ -71,29 +71,48 @@ class SimulationState:
 
     def copy(self) -> SimulationState:
         return SimulationState(
-            self.X.copy(), self.V.copy(), self.A.copy(), self.A_prev.copy(), self.step,
-            self.first_step, self.contact.copy(),
+            self.X.copy(),
+            self.V.copy(),
+            self.A.copy(),
+            self.A_prev.copy(),
+            self.step,
+            self.first_step,
+            self.contact.copy(),
         )
 
     def select(self, members) -> SimulationState:
         """A state made of the given batch members (index array or list, repeats allowed)."""
         idx = np.asarray(members, dtype=int)
         return SimulationState(
-            self.X[idx].copy(), self.V[idx].copy(), self.A[idx].copy(), self.A_prev[idx].copy(),
-            self.step, self.first_step, self.contact[idx].copy(),
+            self.X[idx].copy(),
+            self.V[idx].copy(),
+            self.A[idx].copy(),
+            self.A_prev[idx].copy(),
+            self.step,
+            self.first_step,
+            self.contact[idx].copy(),
         )
 
     def as_arrays(self) -> dict[str, np.ndarray]:
-        return {"X": self.X, "V": self.V, "A": self.A, "A_prev": self.A_prev,
-                "contact": self.contact, "step": np.array(self.step),
-                "first_step": np.array(self.first_step)}
+        return {
+            "X": self.X,
+            "V": self.V,
+            "A": self.A,
+            "A_prev": self.A_prev,
+            "contact": self.contact,
+            "step": np.array(self.step),
+            "first_step": np.array(self.first_step),
+        }
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray]) -> SimulationState:
         return cls(
-            np.array(arrays["X"], dtype=float), np.array(arrays["V"], dtype=float),
-            np.array(arrays["A"], dtype=float), np.array(arrays["A_prev"], dtype=float),
-            int(arrays["step"]), bool(arrays["first_step"]),
+            np.array(arrays["X"], dtype=float),
+            np.array(arrays["V"], dtype=float),
+            np.array(arrays["A"], dtype=float),
+            np.array(arrays["A_prev"], dtype=float),
+            int(arrays["step"]),
+            bool(arrays["first_step"]),
             np.array(arrays["contact"], dtype=float),
         )
 
@@ -123,8 +142,10 @@ def zhai_stability_limit(zeta: float, psi: float = 0.5, phi: float = 0.5) -> flo
 @lru_cache(maxsize=4096)
 def _zhai_limit_cached(zeta: float, psi: float, phi: float) -> float:
     def radius(w):
-        t = np.array([[1, 1, 0.5 + psi, -psi], [0, 1, 1 + phi, -phi], [0, 0, 0, 0],
-                      [0, 0, 1, 0]], dtype=float)
+        t = np.array(
+            [[1, 1, 0.5 + psi, -psi], [0, 1, 1 + phi, -phi], [0, 0, 0, 0], [0, 0, 1, 0]],
+            dtype=float,
+        )
         t[2] = -(w**2) * t[0] - 2 * zeta * w * t[1]
         return np.max(np.abs(np.linalg.eigvals(t)))
 
@@ -203,8 +224,14 @@ class CoupledModel:
                 "geometry.known_slabs_before: the estimated units must start ahead of the front "
                 f"wheel's start at {self.front_start:.3f} m"
             )
-        n_samples = int(np.floor((self.front_end - self.front_start)
-                                 / (self.speed / p.integration.sampling_rate))) + 1
+        n_samples = (
+            int(
+                np.floor(
+                    (self.front_end - self.front_start) / (self.speed / p.integration.sampling_rate)
+                )
+            )
+            + 1
+        )
         self.n_samples = n_samples
         self.n_steps = (n_samples - 1) * self.record_every
         steps = np.arange(self.n_steps + 2)  # one spare for safety at the end
@@ -217,10 +244,14 @@ class CoupledModel:
             irregularity_z = np.zeros(2)
         self.irregularity_x = np.asarray(irregularity_x, dtype=float)
         self.irregularity_z = np.asarray(irregularity_z, dtype=float)
-        if (self.irregularity_x[0] > self.wheel_x.min() + 1e-9
-                or self.irregularity_x[-1] < self.wheel_x.max() - 1e-9):
-            raise ModelError("irregularity: the profile must cover every wheel's path "
-                             f"({self.wheel_x.min():.2f}-{self.wheel_x.max():.2f} m)")
+        if (
+            self.irregularity_x[0] > self.wheel_x.min() + 1e-9
+            or self.irregularity_x[-1] < self.wheel_x.max() - 1e-9
+        ):
+            raise ModelError(
+                "irregularity: the profile must cover every wheel's path "
+                f"({self.wheel_x.min():.2f}-{self.wheel_x.max():.2f} m)"
+            )
         if np.all(self.irregularity_z == 0):
             self.wheel_irregularity = np.zeros_like(self.wheel_x)
         else:
@@ -249,26 +280,44 @@ class CoupledModel:
 
         self.n_slab_modes = 2 + tp.slab_bending_modes
         slab_local = lambda x, s: x - s * tp.slab_length  # noqa: E731
-        self.pad_slab_shapes = np.ascontiguousarray(track.free_free_mode_shapes(
-            slab_local(self.pad_x, self.pad_slab), tp.slab_bending_modes, tp.slab_length,
-            tp.slab_mass)[0])
-        self.ca_slab_shapes = np.ascontiguousarray(track.free_free_mode_shapes(
-            slab_local(self.ca_x, self.ca_slab), tp.slab_bending_modes, tp.slab_length,
-            tp.slab_mass)[0])
+        self.pad_slab_shapes = np.ascontiguousarray(
+            track.free_free_mode_shapes(
+                slab_local(self.pad_x, self.pad_slab),
+                tp.slab_bending_modes,
+                tp.slab_length,
+                tp.slab_mass,
+            )[0]
+        )
+        self.ca_slab_shapes = np.ascontiguousarray(
+            track.free_free_mode_shapes(
+                slab_local(self.ca_x, self.ca_slab),
+                tp.slab_bending_modes,
+                tp.slab_length,
+                tp.slab_mass,
+            )[0]
+        )
         self.slab_omega2 = track.free_free_omega2(
-            tp.slab_bending_modes, tp.slab_length, tp.slab_youngs_modulus * tp.slab_second_moment,
-            tp.slab_mass)
+            tp.slab_bending_modes,
+            tp.slab_length,
+            tp.slab_youngs_modulus * tp.slab_second_moment,
+            tp.slab_mass,
+        )
 
         n_support = max(1, int(round(L / tp.support_mode_half_wavelength)))
         rho_b = tp.support_mass_per_length
         self.support_omega2 = (
-            track.simply_supported_omega2(n_support, L, tp.support_youngs_modulus
-                                          * tp.support_second_moment, rho_b)
-            + tp.subgrade_stiffness_per_length / rho_b)
-        self.support_damping = (tp.subgrade_damping_per_length / rho_b
-                                + 2 * tp.support_damping_ratio * np.sqrt(self.support_omega2))
+            track.simply_supported_omega2(
+                n_support, L, tp.support_youngs_modulus * tp.support_second_moment, rho_b
+            )
+            + tp.subgrade_stiffness_per_length / rho_b
+        )
+        self.support_damping = (
+            tp.subgrade_damping_per_length / rho_b
+            + 2 * tp.support_damping_ratio * np.sqrt(self.support_omega2)
+        )
         self.ca_support_shapes = np.ascontiguousarray(
-            track.rail_mode_shapes(self.ca_x, n_support, L, rho_b))
+            track.rail_mode_shapes(self.ca_x, n_support, L, rho_b)
+        )
         self.support_shapes_t = np.ascontiguousarray(self.ca_support_shapes.T)
 
         self.n_support = n_support
@@ -286,13 +335,16 @@ class CoupledModel:
                     f"rail.modes: {p.rail_modes} modes give h*omega_max = {self.h * omega:.3f}, "
                     f"beyond the stability limit of the explicit method (ratio {ratio:.3f} >= "
                     f"{self.STABILITY_MARGIN}); "
-                    f"at most {allowed} are stable with h = {self.h:g} s")
+                    f"at most {allowed} are stable with h = {self.h:g} s"
+                )
         self._set_rail_modes(self.n_rail)
         self.omega_max, self.stability_ratio = self.stability()
         if not self.stability_ratio < self.STABILITY_MARGIN:
-            raise ModelError(f"integration.sampling_rate: h*omega_max = "
-                             f"{self.h * self.omega_max:.3f} is unstable "
-                             f"(ratio {self.stability_ratio:.3f} >= {self.STABILITY_MARGIN})")
+            raise ModelError(
+                f"integration.sampling_rate: h*omega_max = "
+                f"{self.h * self.omega_max:.3f} is unstable "
+                f"(ratio {self.stability_ratio:.3f} >= {self.STABILITY_MARGIN})"
+            )
 
         self.n_dof = N_VEHICLE + self.n_rail + geo.slabs * self.n_slab_modes + n_support
         self.i_rail = N_VEHICLE
@@ -308,10 +360,16 @@ class CoupledModel:
         tp = self.params.track
         self.n_rail = n_rail
         self.rail_omega2 = track.simply_supported_omega2(
-            n_rail, self.geometry.length, tp.rail_youngs_modulus * tp.rail_second_moment,
-            tp.rail_mass_per_length)
-        self.pad_rail_shapes = np.ascontiguousarray(track.rail_mode_shapes(
-            self.pad_x, n_rail, self.geometry.length, tp.rail_mass_per_length))
+            n_rail,
+            self.geometry.length,
+            tp.rail_youngs_modulus * tp.rail_second_moment,
+            tp.rail_mass_per_length,
+        )
+        self.pad_rail_shapes = np.ascontiguousarray(
+            track.rail_mode_shapes(
+                self.pad_x, n_rail, self.geometry.length, tp.rail_mass_per_length
+            )
+        )
         self.pad_rail_shapes_t = np.ascontiguousarray(self.pad_rail_shapes.T)
 
     def _rail_subsystem_omega_max(self, n_rail: int, load_factor: float) -> float:
@@ -319,16 +377,18 @@ class CoupledModel:
         self._set_rail_modes(n_rail)
         tp = self.params.track
         kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
-        y_w = track.rail_mode_shapes(self.wheel_x[0], n_rail, self.geometry.length,
-                                     tp.rail_mass_per_length)
+        y_w = track.rail_mode_shapes(
+            self.wheel_x[0], n_rail, self.geometry.length, tp.rail_mass_per_length
+        )
         n = n_rail + 4
         # Rail modes first, then the four wheelsets (tracks rows scaled in _stability).
         k = np.zeros((n, n))
         c = np.zeros((n, n))
         m = np.ones(n)
         pad_gram = self.pad_rail_shapes.T @ self.pad_rail_shapes
-        k[:n_rail, :n_rail] = (np.diag(self.rail_omega2) + tp.pad_stiffness * pad_gram
-                               + kh * y_w.T @ y_w)
+        k[:n_rail, :n_rail] = (
+            np.diag(self.rail_omega2) + tp.pad_stiffness * pad_gram + kh * y_w.T @ y_w
+        )
         c[:n_rail, :n_rail] = tp.pad_damping * pad_gram
         k[n_rail:, n_rail:] = np.eye(4) * 2 * kh
         k[:n_rail, n_rail:] = -kh * y_w.T
@@ -373,10 +433,10 @@ class CoupledModel:
         P = np.zeros((self.pad_x.size, n_dof))
         P[:, N_VEHICLE:i_slab] = self.pad_rail_shapes
         for i, s in enumerate(self.pad_slab):
-            P[i, i_slab + s * nm: i_slab + (s + 1) * nm] = -self.pad_slab_shapes[i]
+            P[i, i_slab + s * nm : i_slab + (s + 1) * nm] = -self.pad_slab_shapes[i]
         Q = np.zeros((self.ca_x.size, n_dof))
         for c, s in enumerate(self.ca_slab):
-            Q[c, i_slab + s * nm: i_slab + (s + 1) * nm] = self.ca_slab_shapes[c]
+            Q[c, i_slab + s * nm : i_slab + (s + 1) * nm] = self.ca_slab_shapes[c]
         Q[:, i_support:] = -self.ca_support_shapes
         return P, Q
 
@@ -394,8 +454,9 @@ class CoupledModel:
         C[:N_VEHICLE, :N_VEHICLE] = self.vehicle_c
         i_slab = N_VEHICLE + self.n_rail
         i_support = i_slab + self.geometry.slabs * self.n_slab_modes
-        diag = np.concatenate([self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs),
-                               self.support_omega2])
+        diag = np.concatenate(
+            [self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs), self.support_omega2]
+        )
         K[N_VEHICLE:, N_VEHICLE:] += np.diag(diag)
         C[i_support:, i_support:] += np.diag(self.support_damping)
         K += tp.pad_stiffness * P.T @ P + (Q.T * (keep * self.ca_k)) @ Q
@@ -418,16 +479,17 @@ class CoupledModel:
         tp = self.params.track
         n_dof = N_VEHICLE + self.n_rail + self.geometry.slabs * self.n_slab_modes + self.n_support
         kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
-        yw = track.rail_mode_shapes(self.wheel_x[step], self.n_rail, self.geometry.length,
-                                    tp.rail_mass_per_length)
+        yw = track.rail_mode_shapes(
+            self.wheel_x[step], self.n_rail, self.geometry.length, tp.rail_mass_per_length
+        )
         K = np.zeros((n_dof, n_dof))
         for j in range(4):
             b = np.zeros(n_dof)  # d(compression)/dX
             b[6 + j] = 1.0
-            b[N_VEHICLE:N_VEHICLE + self.n_rail] = -yw[j]
+            b[N_VEHICLE : N_VEHICLE + self.n_rail] = -yw[j]
             g = np.zeros(n_dof)  # d(force)/d(compression): -2 on the wheelset, +Y on the rail
             g[6 + j] = 2.0
-            g[N_VEHICLE:N_VEHICLE + self.n_rail] = -yw[j]
+            g[N_VEHICLE : N_VEHICLE + self.n_rail] = -yw[j]
             K += kh * np.outer(g, b)
         return K, yw
 
@@ -438,8 +500,9 @@ class CoupledModel:
             return self._healthy_keep[None, :].copy()
         d = np.atleast_2d(np.asarray(damage, dtype=float))
         if d.shape[1] != self.geometry.n_units:
-            raise ModelError(f"damage: {d.shape[1]} values given, the model has "
-                             f"{self.geometry.n_units} units")
+            raise ModelError(
+                f"damage: {d.shape[1]} values given, the model has {self.geometry.n_units} units"
+            )
         if not np.all(np.isfinite(d)) or d.min() < 0 or d.max() > 1:
             raise ModelError("damage: every degree d must be in [0, 1]")
         return np.ascontiguousarray(1.0 - d[:, self.ca_unit])
@@ -452,8 +515,9 @@ class CoupledModel:
         X = np.zeros((n_batch, self.n_dof))
         for b in range(n_batch):
             X[b] = self._static_solution(1.0 - keep[b][:: self.params.track.ca_points_per_unit])
-        state = SimulationState(X, np.zeros_like(X), np.zeros_like(X), np.zeros_like(X), 0, True,
-                                np.zeros((n_batch, 4)))
+        state = SimulationState(
+            X, np.zeros_like(X), np.zeros_like(X), np.zeros_like(X), 0, True, np.zeros((n_batch, 4))
+        )
         self._evaluate(state, keep)
         state.A_prev[:] = state.A
         return state
@@ -506,34 +570,66 @@ class CoupledModel:
     def _kernel_args(self):
         tp = self.params.track
         return (
-            self.wheel_x, self.wheel_irregularity,
-            self.vehicle_mass, self.vehicle_k, self.vehicle_c, self.vehicle_gravity,
-            self.rail_omega2, self.rail_scale, self.rail_wavenumber, self.pad_rail_shapes,
-            self.pad_rail_shapes_t, tp.pad_stiffness, tp.pad_damping, self.pad_slab, self.pad_slab_shapes,
-            self.slab_omega2, self.n_slab_modes, self.ca_slab, self.ca_slab_shapes,
-            self.ca_k, self.ca_c, self.support_omega2, self.support_damping,
-            self.ca_support_shapes, self.support_shapes_t, self.hertz_g,
+            self.wheel_x,
+            self.wheel_irregularity,
+            self.vehicle_mass,
+            self.vehicle_k,
+            self.vehicle_c,
+            self.vehicle_gravity,
+            self.rail_omega2,
+            self.rail_scale,
+            self.rail_wavenumber,
+            self.pad_rail_shapes,
+            self.pad_rail_shapes_t,
+            tp.pad_stiffness,
+            tp.pad_damping,
+            self.pad_slab,
+            self.pad_slab_shapes,
+            self.slab_omega2,
+            self.n_slab_modes,
+            self.ca_slab,
+            self.ca_slab_shapes,
+            self.ca_k,
+            self.ca_c,
+            self.support_omega2,
+            self.support_damping,
+            self.ca_support_shapes,
+            self.support_shapes_t,
+            self.hertz_g,
         )
 
     def _work(self, n_batch: int):
-        return (np.zeros((4, self.n_rail)), np.zeros((self.n_rail, n_batch)),
-                np.zeros((self.pad_x.size, n_batch)), np.zeros((self.n_support, n_batch)),
-                np.zeros((self.ca_x.size, n_batch)),
-                np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
-                np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)))
+        return (
+            np.zeros((4, self.n_rail)),
+            np.zeros((self.n_rail, n_batch)),
+            np.zeros((self.pad_x.size, n_batch)),
+            np.zeros((self.n_support, n_batch)),
+            np.zeros((self.ca_x.size, n_batch)),
+            np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
+            np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
+        )
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
         X, V = _dof_major(state.X), _dof_major(state.V)
         A = np.zeros_like(X)
         contact_t = np.zeros((4, state.batch_size))
-        integration.accelerations(X, V, A, contact_t, state.step, _dof_major(keep),
-                                  *self._kernel_args(), *self._work(state.batch_size))
+        integration.accelerations(
+            X,
+            V,
+            A,
+            contact_t,
+            state.step,
+            _dof_major(keep),
+            *self._kernel_args(),
+            *self._work(state.batch_size),
+        )
         state.A[:] = A.T
         state.contact[:] = contact_t.T
 
-    def accelerations_at(self, X: np.ndarray, V: np.ndarray, step: int,
-                         damage: np.ndarray | None = None) -> np.ndarray:
+    def accelerations_at(
+        self, X: np.ndarray, V: np.ndarray, step: int, damage: np.ndarray | None = None
+    ) -> np.ndarray:
         """M^-1 F(X, V) at a time step, for one state vector (used by reference solvers)."""
         X2 = _dof_major(np.atleast_2d(np.asarray(X, dtype=float)))
         V2 = _dof_major(np.atleast_2d(np.asarray(V, dtype=float)))
@@ -542,8 +638,16 @@ class CoupledModel:
         keep = self._keep(damage)
         if keep.shape[0] != n_batch:
             keep = np.repeat(keep, n_batch, axis=0)
-        integration.accelerations(X2, V2, A, np.zeros((4, n_batch)), step, _dof_major(keep),
-                                  *self._kernel_args(), *self._work(n_batch))
+        integration.accelerations(
+            X2,
+            V2,
+            A,
+            np.zeros((4, n_batch)),
+            step,
+            _dof_major(keep),
+            *self._kernel_args(),
+            *self._work(n_batch),
+        )
         return A.T.copy()
 
     def simulate(
@@ -590,11 +694,31 @@ class CoupledModel:
         X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
         contact_t = _dof_major(state.contact)
         first = integration.zhai_run(
-            X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps, self.h, ip.psi,
-            ip.phi, self.record_every, acc, force, vehicle_x, _dof_major(keep),
-            *self._kernel_args(), *self._work(n_batch),
+            X,
+            V,
+            A,
+            A_prev,
+            contact_t,
+            state.first_step,
+            state.step,
+            n_steps,
+            self.h,
+            ip.psi,
+            ip.phi,
+            self.record_every,
+            acc,
+            force,
+            vehicle_x,
+            _dof_major(keep),
+            *self._kernel_args(),
+            *self._work(n_batch),
         )
-        state.X, state.V, state.A, state.A_prev = X.T.copy(), V.T.copy(), A.T.copy(), A_prev.T.copy()
+        state.X, state.V, state.A, state.A_prev = (
+            X.T.copy(),
+            V.T.copy(),
+            A.T.copy(),
+            A_prev.T.copy(),
+        )
         state.contact = contact_t.T.copy()
         acc = acc.T
         force = force.transpose(1, 0, 2)
@@ -607,5 +731,6 @@ class CoupledModel:
             acc = np.concatenate([initial_acc[:, None], acc], axis=1)
             force = np.concatenate([initial_force[:, None, :], force], axis=1)
             vehicle_x = np.concatenate([initial_vehicle[:, None, :], vehicle_x], axis=1)
-        return SimulationResult(self.time_s[samples], self.position_m[samples], acc, force,
-                                state, vehicle_x)
+        return SimulationResult(
+            self.time_s[samples], self.position_m[samples], acc, force, state, vehicle_x
+        )

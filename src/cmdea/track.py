@@ -21,8 +21,14 @@ from dataclasses import dataclass
 import numpy as np
 
 # Roots of cos(bL) cosh(bL) = 1 (free-free beam); beyond these (2n+1) pi / 2 is exact to 1e-9.
-_FREE_FREE_ROOTS = (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464,
-                    17.278759657399480, 20.420352245626059)
+_FREE_FREE_ROOTS = (
+    4.730040744862704,
+    7.853204624095838,
+    10.995607838001671,
+    14.137165491257464,
+    17.278759657399480,
+    20.420352245626059,
+)
 
 
 @dataclass(frozen=True)
@@ -107,13 +113,17 @@ class TrackGeometry:
         return np.asarray(model_unit) * self.unit_length
 
 
-def rail_mode_shapes(x: np.ndarray, n_modes: int, length: float, mass_per_length: float) -> np.ndarray:
+def rail_mode_shapes(
+    x: np.ndarray, n_modes: int, length: float, mass_per_length: float
+) -> np.ndarray:
     """Y_k(x) for k = 1..n_modes, shape (len(x), n_modes)."""
     k = np.arange(1, n_modes + 1)
     return np.sqrt(2.0 / (mass_per_length * length)) * np.sin(np.outer(x, k) * np.pi / length)
 
 
-def simply_supported_omega2(n_modes: int, length: float, ei: float, mass_per_length: float) -> np.ndarray:
+def simply_supported_omega2(
+    n_modes: int, length: float, ei: float, mass_per_length: float
+) -> np.ndarray:
     """Squared natural circular frequencies (rad/s)^2 of a simply supported Euler beam."""
     k = np.arange(1, n_modes + 1)
     return ei / mass_per_length * (k * np.pi / length) ** 4

@@ -61,9 +61,7 @@ class VehicleParameters:
 
     def static_wheel_load(self, gravity: float) -> float:
         """Static load of one wheel on one rail, N: (m_c/8 + m_t/4 + m_w/2) g."""
-        return (
-            self.car_body_mass / 8 + self.bogie_mass / 4 + self.wheelset_mass / 2
-        ) * gravity
+        return (self.car_body_mass / 8 + self.bogie_mass / 4 + self.wheelset_mass / 2) * gravity
 
 
 def mass_vector(p: VehicleParameters) -> np.ndarray:
@@ -116,7 +114,9 @@ def gravity_forces(p: VehicleParameters, gravity: float) -> np.ndarray:
     return forces
 
 
-def natural_modes(p: VehicleParameters, wheel_support_stiffness: float) -> tuple[np.ndarray, np.ndarray]:
+def natural_modes(
+    p: VehicleParameters, wheel_support_stiffness: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Undamped natural frequencies (Hz, ascending) and mode shapes of the car.
 
     The wheelsets rest on a vertical spring ``wheel_support_stiffness`` (N/m per wheelset, e.g.

@@ -1,0 +1,268 @@
+"""The command line: the HDF5 contract, and one-line errors with exit status 2 on bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from cmdea.cli import main
+
+from .conftest import SHORT_TRACK
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    cfg = d / "short.yaml"
+    cfg.write_text(yaml.safe_dump({**SHORT_TRACK, "estimation": {"max_generations": 30}}))
+    return d, cfg
+
+
+@pytest.fixture(scope="module")
+def measured(workdir):
+    d, cfg = workdir
+    out = d / "measured.h5"
+    assert (
+        main(
+            [
+                "simulate",
+                "--config",
+                str(cfg),
+                "--damage",
+                "4:0.5,9:1",
+                "--seed",
+                "3",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    return out
+
+
+def _every_dataset_has_units(fh):
+    missing = []
+    fh.visititems(
+        lambda name, obj: (
+            missing.append(name)
+            if isinstance(obj, h5py.Dataset) and "units" not in obj.attrs
+            else None
+        )
+    )
+    return missing
+
+
+def test_simulate_writes_the_documented_layout(measured):
+    with h5py.File(measured, "r") as fh:
+        for name in (
+            "signal/wheel_acceleration",
+            "signal/position_m",
+            "signal/contact_force_n",
+            "track/damage",
+            "irregularity/x_m",
+            "irregularity/z_m",
+        ):
+            assert name in fh, name
+        acc = fh["signal/wheel_acceleration"]
+        assert acc.attrs["sampling_rate_hz"] == 10000.0
+        assert fh["signal/contact_force_n"].shape == (acc.shape[0], 4)
+        assert fh["track/damage"].shape == (60,)
+        assert fh["track/estimated_damage"][3] == 0.5
+        assert "config" in fh.attrs and "cmdea_version" in fh.attrs
+        assert fh.attrs["speed_kmh"] == 300.0
+        assert _every_dataset_has_units(fh) == []
+
+
+def test_noise_then_estimate(workdir, measured):
+    d, cfg = workdir
+    noisy = d / "noisy.h5"
+    assert main(["noise", str(measured), "--level", "0.03", "--seed", "1", "-o", str(noisy)]) == 0
+    with h5py.File(noisy, "r") as fh:
+        assert fh.attrs["snr_db"] == pytest.approx(30.46, abs=0.2)
+        assert "signal/wheel_acceleration_clean" in fh
+    est = d / "est.h5"
+    assert (
+        main(
+            [
+                "estimate",
+                str(noisy),
+                "--config",
+                str(cfg),
+                "--method",
+                "improved",
+                "--quiet",
+                "-o",
+                str(est),
+            ]
+        )
+        == 0
+    )
+    with h5py.File(est, "r") as fh:
+        assert fh["estimate/damage"].shape == (10,)
+        assert fh["estimate/history/best_objective"].shape[0] == 5
+        for key in (
+            "E",
+            "max_abs_error",
+            "precision",
+            "recall",
+            "wall_time_s",
+            "n_forward_evaluations",
+            "method",
+            "seed",
+        ):
+            assert key in fh.attrs, key
+        assert _every_dataset_has_units(fh) == []
+
+
+def test_progress_goes_to_stderr_and_quiet_silences_it(workdir, measured, capsys):
+    d, cfg = workdir
+    assert (
+        main(
+            [
+                "estimate",
+                str(measured),
+                "--config",
+                str(cfg),
+                "--generations",
+                "2",
+                "-o",
+                str(d / "e1.h5"),
+            ]
+        )
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "phase 1/5" in err
+    assert (
+        main(
+            [
+                "estimate",
+                str(measured),
+                "--config",
+                str(cfg),
+                "--generations",
+                "2",
+                "--quiet",
+                "-o",
+                str(d / "e2.h5"),
+            ]
+        )
+        == 0
+    )
+    assert capsys.readouterr().err == ""
+
+
+def _nan_file(measured, path):
+    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in src:
+            src.copy(src[name], dst, name=name)
+        dst["signal/wheel_acceleration"][5] = np.nan
+    return path
+
+
+def _incomplete_file(measured, path):
+    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        src.copy(src["signal"], dst, name="signal")
+    return path
+
+
+BAD_SIMULATE = [
+    (["--speed", "-5"], "--speed"),
+    (["--speed", "0"], "--speed"),
+    (["--spectrum", "japanese"], "--spectrum"),
+    (["--damage", "11:0.2"], "unit 11"),
+    (["--damage", "3:1.5"], "[0, 1]"),
+    (["--damage", "3-0.5"], "unit:degree"),
+]
+
+
+@pytest.mark.parametrize("args, field", BAD_SIMULATE)
+def test_bad_simulate_options(workdir, capsys, args, field):
+    d, cfg = workdir
+    out = d / "bad.h5"
+    assert main(["simulate", "--config", str(cfg), *args, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert field in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ({"vehicle": {"car_body_mass": -1}}, "vehicle.car_body_mass"),
+        ({"rail": {"modes": 400}}, "rail.modes"),
+        ({"slab": {"colour": 3}}, "slab.colour"),
+        ({"estimation": {"population_size": 1}}, "estimation.population_size"),
+        ({"estimation": {"crossover_probability": -0.1}}, "estimation.crossover_probability"),
+    ],
+)
+def test_bad_config_values(workdir, measured, capsys, override, field):
+    d, _ = workdir
+    cfg = d / "bad.yaml"
+    cfg.write_text(yaml.safe_dump({**SHORT_TRACK, **override}))
+    out = d / "bad.h5"
+    command = ["estimate", str(measured)] if "estimation" in override else ["simulate"]
+    assert main([*command, "--config", str(cfg), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert field in err and len(err.splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_bad_input_files(workdir, measured, capsys, tmp_path):
+    d, cfg = workdir
+    out = tmp_path / "out.h5"
+    cases = [
+        (
+            ["noise", str(_incomplete_file(measured, tmp_path / "i.h5")), "--level", "0.01"],
+            "/irregularity",
+        ),
+        (["noise", str(measured), "--level", "-0.01"], "--level"),
+        (["estimate", str(_nan_file(measured, tmp_path / "n.h5")), "--config", str(cfg)], "NaN"),
+        (["estimate", str(measured), "--config", str(cfg), "--method", "magic"], "--method"),
+        (["estimate", str(measured)], "m long"),  # the default config is the 104 m track
+        (["estimate", str(tmp_path / "missing.h5"), "--config", str(cfg)], "no such file"),
+    ]
+    for args, field in cases:
+        assert main([*args, "-o", str(out)]) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert field in err and len(err.splitlines()) == 1, (args, err)
+        assert not out.exists()
+
+
+def test_sampling_rate_must_agree(workdir, measured, capsys, tmp_path):
+    d, _ = workdir
+    cfg = tmp_path / "fs.yaml"
+    cfg.write_text(yaml.safe_dump({**SHORT_TRACK, "integration": {"sampling_rate": 20000.0}}))
+    assert (
+        main(["estimate", str(measured), "--config", str(cfg), "-o", str(tmp_path / "o.h5")]) == 2
+    )
+    assert "sampling_rate" in capsys.readouterr().err
+
+
+def test_console_script_exit_status(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cmdea.cli",
+            "simulate",
+            "--speed",
+            "-1",
+            "-o",
+            str(tmp_path / "x.h5"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr

@@ -1,0 +1,138 @@
+"""The estimators on the short test track (10 estimated units, 5 phases)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cmdea import metrics
+from cmdea.config import ConfigError, estimation_options, load_config
+from cmdea.estimation import Estimator
+
+from .conftest import SHORT_TRACK
+
+
+@pytest.fixture(scope="module")
+def options(short_config):
+    return estimation_options(short_config)
+
+
+def _measured(model, estimated):
+    estimator = Estimator(model, np.zeros(model.n_samples))
+    return model.simulate(estimator.full(estimated)).wheel_acceleration[0]
+
+
+def test_healthy_track_keeps_the_prior_in_every_phase(rough_model, options):
+    """The first seed [0, 0] is the best of every initial population: each phase ends at once."""
+    truth = np.zeros(rough_model.geometry.n_estimated)
+    estimator = Estimator(rough_model, _measured(rough_model, truth), options=options)
+    result = estimator.run("improved", np.random.default_rng(0))
+    assert np.array_equal(result.damage, truth)
+    assert all(p.early_exit for p in result.phases)
+    assert len(result.phases) == 5
+    # one population per phase plus one hand-over simulation between phases
+    assert result.n_forward_evaluations == 5 * options.ga.population_size + 4 + 1
+
+
+def test_state_is_carried_over_exactly(rough_model, options):
+    """The state handed from phase to phase equals one continuous run with the same degrees."""
+    rng = np.random.default_rng(1)
+    estimated = np.where(rng.random(10) < 0.3, rng.random(10), 0.0)
+    estimator = Estimator(rough_model, np.zeros(rough_model.n_samples), options=options)
+    plan = estimator.phases()
+    s_first = estimator.sample_at(estimator.unit_position(plan[0][1] - options.settle_units))
+    state = estimator.lead_state(estimated, s_first)
+    s = s_first
+    for _, window_start in plan[1:]:
+        s_next = estimator.sample_at(estimator.unit_position(window_start - options.settle_units))
+        state = estimator.advance(estimated, state, s_next - s)
+        s = s_next
+    direct = rough_model.simulate(estimator.full(estimated), n_samples=s).state
+    np.testing.assert_allclose(state.X, direct.X, rtol=0, atol=1e-12 * np.abs(direct.X).max())
+    np.testing.assert_allclose(state.V, direct.V, rtol=0, atol=1e-12 * np.abs(direct.V).max())
+
+
+def test_the_same_seed_gives_the_same_bits(rough_model, options):
+    truth = np.zeros(10)
+    truth[3] = 0.5
+    measured = _measured(rough_model, truth)
+    runs = [
+        Estimator(rough_model, measured, options=options).run(
+            "improved", np.random.default_rng(seed)
+        )
+        for seed in (5, 5, 6)
+    ]
+    assert np.array_equal(runs[0].damage, runs[1].damage)
+    for a, b in zip(runs[0].phases, runs[1].phases, strict=True):
+        assert np.array_equal(a.best_objective, b.best_objective)
+    assert not all(
+        np.array_equal(a.best_objective, b.best_objective)
+        for a, b in zip(runs[0].phases, runs[2].phases, strict=True)
+    )
+
+
+@pytest.fixture(scope="module")
+def damaged_case(rough_model):
+    truth = np.zeros(10)
+    truth[[3, 4]] = [0.35, 0.35]  # a 1.3 m defect of partial degree
+    truth[8] = 1.0
+    return truth, _measured(rough_model, truth)
+
+
+# Eq. 13 divides by N: the paper's E = 8.1e-4 on 100 units is a total error
+# sqrt(sum (d - d~)^2) = 0.081, which on 10 units is E = 8.1e-3.
+PAPER_TOTAL_ERROR = 8.1e-4 * 100
+
+
+def test_improved_estimate_on_the_short_track(rough_model, options, damaged_case):
+    """The paper's CMDEA finds a 1.3 m defect of degree 0.35 and a loose unit with the paper's
+    total error or less (measured: E = 6.1e-3, i.e. a total error of 0.061)."""
+    truth, measured = damaged_case
+    result = Estimator(rough_model, measured, options=options).run(
+        "improved", np.random.default_rng(0)
+    )
+    scores = metrics.summarize(truth, result.damage)
+    assert scores["E"] * truth.size < PAPER_TOTAL_ERROR, (scores, result.damage)
+    assert scores["recall"] == 1.0
+
+
+def test_refined_estimate_beats_the_paper_bound(rough_model, options, damaged_case):
+    """Ours, on the same case: a total error 40 times below the paper's (E < 2e-4 on 10 units,
+    against the target E < 2e-4 on the paper's 100)."""
+    truth, measured = damaged_case
+    result = Estimator(rough_model, measured, options=options).run(
+        "refined", np.random.default_rng(0)
+    )
+    scores = metrics.summarize(truth, result.damage)
+    assert scores["E"] < 2e-4, (scores, result.damage)
+    assert scores["precision"] == 1.0 and scores["recall"] == 1.0
+
+
+def test_regular_ga_runs_on_the_whole_pass(rough_model, options, damaged_case):
+    import dataclasses
+
+    truth, measured = damaged_case
+    short = dataclasses.replace(options, ga=dataclasses.replace(options.ga, max_generations=5))
+    result = Estimator(rough_model, measured, options=short).run(
+        "regular", np.random.default_rng(0)
+    )
+    assert result.damage.shape == truth.shape
+    assert len(result.phases) == 1 and len(result.phases[0].best_objective) <= 6
+    assert np.all(np.diff(result.phases[0].best_objective) <= 0)
+
+
+def test_bad_estimation_input_is_refused(rough_model, options):
+    measured = np.zeros(rough_model.n_samples)
+    measured[10] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        Estimator(rough_model, measured, options=options)
+    with pytest.raises(ValueError, match="cover"):
+        Estimator(rough_model, np.zeros(rough_model.n_samples // 2), options=options)
+    with pytest.raises(ConfigError, match="population_size"):
+        estimation_options(
+            load_config(overrides={**SHORT_TRACK, "estimation": {"population_size": 1}})
+        )
+    with pytest.raises(ConfigError, match="mutation_probability"):
+        estimation_options(
+            load_config(overrides={**SHORT_TRACK, "estimation": {"mutation_probability": 1.5}})
+        )
