@@ -188,7 +188,12 @@ estimation:
   compare_units:
     value: 4
     unit: "-"
-    source: "the objective sums the samples while the front wheel is over the phase's 4 units"
+    source: >-
+      the objective sums the samples while the front wheel is over the phase's 4 units (the
+      paper's phase; it does not say which samples are compared). 3 drops the last unit, whose
+      samples carry the 1st preceding effect of the next, still unknown unit (taken as 0): on
+      the paper's case that lowers the median E over 5 GA seeds from 2.0e-3 to 3.6e-4, but it
+      fails on adjacent loose units (README, "The paper's algorithm and its limits")
   settle_units:
     value: 2
     unit: "-"

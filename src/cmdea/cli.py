@@ -215,6 +215,20 @@ def cmd_effect_index(args) -> None:
         write_dataset(grp, "acceleration_damaged", result.wheel_acceleration[1], "m/s^2")
 
 
+def _read_estimate(path: str) -> np.ndarray:
+    import h5py
+
+    from cmdea.hdf5io import InputFileError
+
+    try:
+        with h5py.File(path, "r") as fh:
+            if "estimate/damage" not in fh:
+                raise InputFileError(f"--start: {path} has no /estimate/damage")
+            return fh["estimate/damage"][()]
+    except OSError:
+        raise InputFileError(f"--start: cannot read {path} as HDF5") from None
+
+
 def cmd_estimate(args) -> None:
     from cmdea import metrics
     from cmdea.config import estimation_options, load_config, model_parameters
@@ -272,10 +286,15 @@ def cmd_estimate(args) -> None:
             f"{args.input}: /track/damage has {known.size} units, the config's "
             f"track {params.geometry.n_units}"
         )
+    start = None
+    if args.start:
+        if args.method != "refined":
+            raise UsageError("--start: only the refined method starts from an estimate")
+        start = _read_estimate(args.start)
     say = _progress(args.quiet)
     estimator = Estimator(model, acc, known, options, progress=say)
     say(f"estimate: {args.method}, {params.geometry.n_estimated} units, seed {args.seed}")
-    result = estimator.run(args.method, np.random.default_rng(args.seed))
+    result = estimator.run(args.method, np.random.default_rng(args.seed), start=start)
     truth = measured["track/estimated_damage"]
     scores = metrics.summarize(truth, result.damage) if truth is not None else {}
     width = max(len(p.best_objective) for p in result.phases)
@@ -401,6 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", default="improved", help="improved | regular | refined")
     p.add_argument("--seed", type=int, default=0, help="GA seed")
     p.add_argument("--generations", type=int, help="override estimation max_generations")
+    p.add_argument("--start", help="refined only: start from this estimate file's /estimate/damage "
+                   "(e.g. the improved estimate with the same seed) instead of running the GA")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_estimate)

@@ -11,7 +11,8 @@ measured wheel acceleration (paper Eq. 11) over the samples a step compares:
     seed is [0, 0], and if that seed is the best of the initial population the phase ends at
     once with it (the prior that most mortar is healthy). Otherwise a real-coded GA
     (:func:`cmdea.ga.minimize_ga`) runs to its stopping rule. The samples compared are those
-    while the front wheel is over the phase's four units.
+    while the front wheel is over the first ``compare_units`` of the phase's units; the
+    simulation starts ``settle_units`` before the phase (see config/model.yaml for why).
 ``regular``
     The paper's baseline (Table 4): one GA over all units at once and the whole pass.
 ``refined``
@@ -226,7 +227,10 @@ class Estimator:
         return s0, max(s1 - s0, 1)
 
     # ------------------------------------------------------------------------ methods
-    def run(self, method: str, rng: np.random.Generator) -> EstimationResult:
+    def run(self, method: str, rng: np.random.Generator,
+            start: np.ndarray | None = None) -> EstimationResult:
+        """Estimate with ``method``; ``refined`` may start from a given improved estimate
+        (``start``) instead of running the phased GA itself."""
         if method not in METHODS:
             raise ValueError(f"--method: {method!r} is not one of {', '.join(METHODS)}")
         t0 = time.perf_counter()
@@ -237,7 +241,16 @@ class Estimator:
         elif method == "regular":
             damage, phases = self._regular(rng)
         else:
-            improved, phases = self._improved(rng)
+            if start is None:
+                improved, phases = self._improved(rng)
+            else:
+                improved = np.asarray(start, dtype=float)
+                if improved.shape != (self.geometry.n_estimated,) or not (
+                        np.all(np.isfinite(improved)) and improved.min() >= 0
+                        and improved.max() <= 1):
+                    raise ValueError(f"--start: needs {self.geometry.n_estimated} degrees in "
+                                     "[0, 1]")
+                phases = []
             damage, refine_phases = self._refine(improved)
             phases = phases + refine_phases
         return EstimationResult(

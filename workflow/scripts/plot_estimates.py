@@ -31,8 +31,7 @@ def figure_title(output: str, metrics: list[dict]) -> str:
     methods = sorted({m["method"] for m in metrics})
     method = ", ".join(wfio.METHOD_LABELS.get(m, m) for m in methods)
     match = re.fullmatch(r"fig(\d+[a-z]?)(_\w+)?", Path(output).stem)
-    seeds = sorted({m["n_seeds"] for m in metrics})
-    where = f"median-E run of {', '.join(map(str, seeds))} GA seeds"
+    where = f"median-E run of {wfio.seeds_text(m['n_seeds'] for m in metrics)}"
     if match:
         return f"Fig. {match.group(1)}: {method} ({where})"
     if len(metrics) == 1:

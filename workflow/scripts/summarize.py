@@ -56,7 +56,6 @@ def to_csv(table: list[dict[str, Any]]) -> str:
 
 
 def to_markdown(table: list[dict[str, Any]]) -> str:
-    seeds = sorted({row["n_seeds"] for row in table})
     units = sorted({row["n_estimated"] for row in table})
     thresholds = sorted({row["threshold"] for row in table})
     lines = [
@@ -69,7 +68,7 @@ def to_markdown(table: list[dict[str, Any]]) -> str:
                                        for c in COLUMNS) + " |")
     lines += [
         "",
-        f"Medians over {', '.join(map(str, seeds))} GA seeds; "
+        f"Medians over {wfio.seeds_text(row['n_seeds'] for row in table)}; "
         f"{', '.join(map(str, units))} estimated units. E is the paper's Eq. 13 as printed, "
         "sqrt(sum (d_i - d~_i)^2) / N; E_paper is the value the paper reports for the "
         "scenario (the refined estimator is compared with the paper's CMDEA). max_abs_error is "

@@ -116,6 +116,12 @@ def median_run(metrics: dict[str, Any]) -> dict[str, Any]:
     return metrics["runs"][metrics["median_run"]]
 
 
+def seeds_text(counts: Iterable[int]) -> str:
+    """'1 GA seed', '5 GA seeds', '3, 5 GA seeds'."""
+    counts = sorted(set(counts))
+    return f"{', '.join(map(str, counts))} GA seed{'' if counts == [1] else 's'}"
+
+
 def format_E(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3g}" if value >= 0.01 else f"{value:.2e}"
 
