@@ -265,10 +265,11 @@ def test_check_metrics_against_the_paper(tmp_path):
     assert "baseline/regular: E" not in result.stdout  # the regular GA is reported, not bound
 
 
-def test_committed_reference_is_a_metrics_table():
-    reference = ROOT / "tests" / "regression" / "ci_metrics.csv"
-    if not reference.exists():
-        pytest.skip("no reference table committed yet")
-    with open(reference, newline="") as fh:
-        header = next(csv.reader(fh))
-    assert ",".join(header) == COLUMNS
+def test_committed_reference_matches_the_ci_config():
+    """The reference holds one row per scenario and method of config/ci.yaml."""
+    with open(ROOT / "tests" / "regression" / "ci_metrics.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert ",".join(rows[0]) == COLUMNS
+    ci = _load(CONFIGS["ci"])
+    expected = {(name, m) for name, s in ci["scenarios"].items() for m in s["methods"]}
+    assert {(r[0], r[1]) for r in rows[1:]} == expected

@@ -125,15 +125,31 @@ def accelerations(
 
     # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab).
     _matmul(pad_rail_shapes, work_rail, work_pad)
-    for i in range(n_pads):
-        s0 = pad_slab[i] * n_slab_modes
-        for b in range(n_batch):
-            f = work_pad[i, b]
+    # The slab side of each pad; short loops over the slab modes go innermost for a single
+    # member, the batch innermost otherwise (contiguous either way).
+    if n_batch == 1:
+        for i in range(n_pads):
+            s0 = pad_slab[i] * n_slab_modes
+            f = work_pad[i, 0]
             for m in range(n_slab_modes):
-                f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, b]
-            work_pad[i, b] = f
+                f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, 0]
+            work_pad[i, 0] = f
             for m in range(n_slab_modes):
-                a_slab[s0 + m, b] += pad_slab_shapes[i, m] * f
+                a_slab[s0 + m, 0] += pad_slab_shapes[i, m] * f
+    else:
+        for i in range(n_pads):
+            s0 = pad_slab[i] * n_slab_modes
+            row = work_pad[i]
+            for m in range(n_slab_modes):
+                phi = pad_slab_shapes[i, m]
+                zs = slab_pad[s0 + m]
+                for b in range(n_batch):
+                    row[b] -= phi * zs[b]
+            for m in range(n_slab_modes):
+                phi = pad_slab_shapes[i, m]
+                acc = a_slab[s0 + m]
+                for b in range(n_batch):
+                    acc[b] += phi * row[b]
     _matmul(pad_rail_shapes_t, work_pad, work_rail)
     for k in range(n_rail):
         for b in range(n_batch):
@@ -141,16 +157,35 @@ def accelerations(
 
     # CA mortar: compression force (1 - d) [k (w_slab - w_support) + c (...)] per point.
     _matmul(support_shapes, work_support, work_ca)
-    for c in range(n_ca):
-        s0 = ca_slab[c] * n_slab_modes
-        for b in range(n_batch):
-            f = -work_ca[c, b]
+    if n_batch == 1:
+        for c in range(n_ca):
+            s0 = ca_slab[c] * n_slab_modes
+            f = -work_ca[c, 0]
             for m in range(n_slab_modes):
-                f += ca_slab_shapes[c, m] * slab_ca[s0 + m, b]
-            f *= keep[c, b]
-            work_ca[c, b] = f
+                f += ca_slab_shapes[c, m] * slab_ca[s0 + m, 0]
+            f *= keep[c, 0]
+            work_ca[c, 0] = f
             for m in range(n_slab_modes):
-                a_slab[s0 + m, b] -= f * ca_slab_shapes[c, m]
+                a_slab[s0 + m, 0] -= f * ca_slab_shapes[c, m]
+    else:
+        for c in range(n_ca):
+            s0 = ca_slab[c] * n_slab_modes
+            row = work_ca[c]
+            kept = keep[c]
+            for b in range(n_batch):
+                row[b] = -row[b]
+            for m in range(n_slab_modes):
+                phi = ca_slab_shapes[c, m]
+                zs = slab_ca[s0 + m]
+                for b in range(n_batch):
+                    row[b] += phi * zs[b]
+            for b in range(n_batch):
+                row[b] *= kept[b]
+            for m in range(n_slab_modes):
+                phi = ca_slab_shapes[c, m]
+                acc = a_slab[s0 + m]
+                for b in range(n_batch):
+                    acc[b] -= phi * row[b]
     _matmul(support_shapes_t, work_ca, work_support)
     for k in range(n_support):
         for b in range(n_batch):
