@@ -4,7 +4,8 @@
 #
 #   snakemake --cores 2 --configfile config/ci.yaml
 #
-# Its metrics are compared with tests/regression/ci_metrics.csv. The paper's E values do not
+# Its metrics are compared with tests/regression/ci_metrics.csv (regenerate that with
+# tests/regression/update_reference after an intended change). The paper's E values do not
 # apply to this track and are left out.
 
 model_config: config/ci-model.yaml

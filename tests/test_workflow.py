@@ -191,6 +191,25 @@ def test_metrics_medians_and_median_run(metrics_files):
     assert data["median"]["wall_time_s"] == pytest.approx(12.0)
 
 
+def test_refined_run_is_charged_with_its_start(metrics_files, tmp_path):
+    improved = sorted(str(p) for p in metrics_files["improved"].parent.glob("improved_seed*.h5"))
+    refined = []
+    for seed in (1, 2, 3):
+        path = tmp_path / f"refined_seed{seed}.h5"
+        _write_estimate(path, TRUTH, seed, "refined")
+        refined.append(str(path))
+    out = tmp_path / "refined.json"
+    result = _run("metrics.py", "--scenario", "baseline", "--method", "refined", "--speed", "300",
+                  "--spectrum", "china", "--noise-level", "0", "--starts", *reversed(improved),
+                  "-o", str(out), "--", *refined)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(out.read_text())
+    assert data["median"]["E"] == 0.0
+    # each run's own 10 + seed seconds plus its start's 10 + seed seconds
+    assert [r["wall_time_s"] for r in data["runs"]] == [22.0, 24.0, 26.0]
+    assert data["runs"][0]["start_file"].endswith("improved_seed1.h5")
+
+
 def test_summary_table_has_exactly_the_columns(metrics_files, tmp_path):
     csv_path, md_path = tmp_path / "metrics.csv", tmp_path / "metrics.md"
     result = _run("summarize.py", str(metrics_files["improved"]), str(metrics_files["regular"]),

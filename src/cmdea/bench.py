@@ -202,8 +202,13 @@ def run_bench(
     first = time.perf_counter() - t0
     progress(f"bench: full pass, {model.n_rail} rail modes, {model.n_steps} steps")
     single = _best_of(lambda: model.simulate(damage), 3)
-    batch = np.zeros((10, model.geometry.n_units))
-    batch_t = _best_of(lambda: model.simulate(batch), 2)
+    static = _best_of(lambda: model.static_state(damage), 3)
+    # A population, as the estimators simulate it: ten damage vectors from one state.
+    rng = np.random.default_rng(0)
+    batch = np.where(rng.random((10, model.geometry.n_units)) < 0.1,
+                     rng.random((10, model.geometry.n_units)), 0.0)
+    start = model.static_state(damage).select([0] * 10)
+    batch_t = _best_of(lambda: model.simulate(batch, start), 2)
     tracemalloc.start()
     model.simulate(damage)
     _, peak = tracemalloc.get_traced_memory()
@@ -217,8 +222,10 @@ def run_bench(
         "stability_ratio": model.stability_ratio,
         "first_call_s_including_compile_or_cache_load": first,
         "full_pass_s": single,
+        "static_equilibrium_s": static,
         "full_pass_target_s": 0.15,
         "batch_of_10_s_per_vector": batch_t / 10,
+        "batch_note": "ten damage vectors integrated over the full pass from one state",
         "batch_target_s_per_vector": 0.1,
         "full_pass_allocated_peak_mb": peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

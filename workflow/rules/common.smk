@@ -118,8 +118,34 @@ def measured_file(name: str) -> str:
     return f"{RESULTS}/simulate/{name}.h5"
 
 
+def estimate_file(name: str, method: str, seed) -> str:
+    return f"{RESULTS}/estimate/{name}/{method}_seed{seed}.h5"
+
+
 def estimate_files(name: str, method: str) -> list[str]:
-    return [f"{RESULTS}/estimate/{name}/{method}_seed{s}.h5" for s in GA_SEEDS]
+    return [estimate_file(name, method, s) for s in GA_SEEDS]
+
+
+def starts_from_improved(name: str, method: str) -> bool:
+    """The refined estimator refines the phased GA's estimate of the same GA seed; where the
+    scenario runs the improved method too, that estimate is reused instead of recomputed."""
+    return method == "refined" and "improved" in SCENARIOS[name]["methods"]
+
+
+def estimate_inputs(wildcards) -> dict:
+    out = {"measured": measured_file(wildcards.scenario), "model": MODEL_CONFIG,
+           "defaults": DEFAULT_MODEL}
+    if starts_from_improved(wildcards.scenario, wildcards.method):
+        out["start"] = estimate_file(wildcards.scenario, "improved", wildcards.seed)
+    return out
+
+
+def metrics_inputs(wildcards) -> dict:
+    out = {"estimates": estimate_files(wildcards.scenario, wildcards.method),
+           "script": str(SCRIPTS / "metrics.py")}
+    if starts_from_improved(wildcards.scenario, wildcards.method):
+        out["starts"] = estimate_files(wildcards.scenario, "improved")
+    return out
 
 
 def metrics_file(name: str, method: str) -> str:

@@ -3,11 +3,10 @@
 
 
 rule estimate:
-    """CMDEA (improved), the regular GA or the refined estimator on the measured signal."""
+    """CMDEA (improved), the regular GA or the refined estimator on the measured signal; the
+    refined one starts from the improved estimate of the same GA seed."""
     input:
-        measured=lambda w: measured_file(w.scenario),
-        model=MODEL_CONFIG,
-        defaults=DEFAULT_MODEL,
+        unpack(estimate_inputs),
     output:
         f"{RESULTS}/estimate/{{scenario}}/{{method}}_seed{{seed}}.h5",
     log:
@@ -18,18 +17,19 @@ rule estimate:
             if config["ga"]["generations"] is not None
             else ""
         ),
+        start=lambda w, input: f"--start {input.start}" if "start" in input.keys() else "",
     threads: 1
     shell:
         "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
-        " --seed {wildcards.seed} {params.generations} --quiet -o {output} > {log} 2>&1"
+        " --seed {wildcards.seed} {params.generations} {params.start} --quiet -o {output}"
+        " > {log} 2>&1"
 
 
 rule metrics:
     """E (paper Eq. 13), max |error|, precision and recall of every GA seed, and their
     medians."""
     input:
-        estimates=lambda w: estimate_files(w.scenario, w.method),
-        script=SCRIPTS / "metrics.py",
+        unpack(metrics_inputs),
     output:
         f"{RESULTS}/metrics/{{scenario}}/{{method}}.json",
     log:
@@ -40,8 +40,11 @@ rule metrics:
         speed=scenario_value("speed_kmh"),
         spectrum=scenario_value("spectrum"),
         noise=scenario_value("noise_level"),
+        starts=lambda w, input: (
+            f"--starts {' '.join(input.starts)}" if "starts" in input.keys() else ""
+        ),
     shell:
         "python {input.script} --scenario {wildcards.scenario} --method {wildcards.method}"
         " --paper-E {params.paper_E} --threshold {params.threshold}"
         " --speed {params.speed} --spectrum {params.spectrum} --noise-level {params.noise}"
-        " -o {output} {input.estimates} > {log} 2>&1"
+        " {params.starts} -o {output} -- {input.estimates} > {log} 2>&1"

@@ -74,7 +74,8 @@ def to_markdown(table: list[dict[str, Any]]) -> str:
         "scenario (the refined estimator is compared with the paper's CMDEA). max_abs_error is "
         "the largest |d_i - d~_i| of any unit; precision and recall are those of flagging "
         f"damaged units (d > {', '.join(f'{t:g}' for t in thresholds)}); "
-        "wall_time_s is one estimation on one core.",
+        "wall_time_s is one estimation on one core (for the refined estimator including the "
+        "phased GA it starts from).",
     ]
     return "\n".join(lines) + "\n"
 
