@@ -224,12 +224,13 @@ estimation:
     unit: "-"
     source: "refined method: Levenberg-Marquardt iterations at most"
   refine_ftol:
-    value: 1.0e-3
+    value: 1.0e-6
     unit: "-"
     source: "refined method: stop when an accepted step lowers the objective by less than this share"
   healthy_prior_chi2:
     value: 6.63
     unit: "-"
     source: >-
-      refined method: a unit is set back to 0 unless its degree lowers the objective by more than
-      this many times the residual variance (chi-square, 1 degree of freedom, 99 %)
+      refined method: a unit is held at 0 unless its degree is significant: Wald statistic
+      x^2/var(x) (Gauss-Newton covariance from the residual variance) above this chi-square
+      bound (1 degree of freedom, 99 %); a held unit is released when its score statistic exceeds it

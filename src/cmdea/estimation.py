@@ -55,7 +55,7 @@ class EstimationOptions:
     early_exit: bool = True
     refine_colour_spacing: int = 25
     refine_iterations: int = 10
-    refine_ftol: float = 1e-3
+    refine_ftol: float = 1e-6
     healthy_prior_chi2: float = 6.63
 
     def validate(self) -> None:
@@ -362,8 +362,9 @@ class Estimator:
         it to some units after it. Units ``refine_colour_spacing`` apart are therefore perturbed
         in the same simulation (Curtis-Powell-Reid colouring), so one batched pass of
         spacing + 1 damage vectors gives every column. Each step solves the bounded linearised
-        problem exactly (scipy.optimize.lsq_linear); a unit is then returned to the healthy prior
-        0 unless it lowers the objective by more than healthy_prior_chi2 residual variances.
+        problem exactly (scipy.optimize.lsq_linear). The prior for healthy mortar then holds at
+        0 every unit whose degree is not significant (stepwise Wald and score tests at the
+        healthy_prior_chi2 bound).
         """
         from scipy.optimize import lsq_linear
 
@@ -384,7 +385,7 @@ class Estimator:
         ).astype(int)
         step = 1e-4
 
-        def evaluate(x, free):
+        def evaluate(x):
             h = np.where(x + step <= 1.0, step, -step)
             batch = np.repeat(x[None, :], spacing + 1, axis=0)
             for c in range(spacing):
@@ -396,22 +397,21 @@ class Estimator:
             for c in range(spacing):
                 diff = acc[c + 1] - acc[0]
                 for i in range(c, n, spacing):
-                    if not free[i]:
-                        continue
                     # Samples of unit i's band: from `back` units before it to `spacing - back`
                     # after, which the colouring keeps apart from the other units of colour c.
                     band = (unit_of_sample >= i) & (unit_of_sample < i + spacing)
                     jac[band, i] = diff[band] / h[i]
             return r, jac
 
-        x = np.clip(start.astype(float), 0.0, 1.0)
-        free = np.ones(n, dtype=bool)
         history: list[float] = []
-        lam = 1e-3
-        r, jac = evaluate(x, free)
-        f = float(r @ r)
-        history.append(f)
-        for phase in ("fit", "prior"):
+
+        def fit(x, free, label):
+            """Bounded Levenberg-Marquardt over the free units; the others stay as they are."""
+            lam = 1e-3
+            rejected = 0
+            r, jac = evaluate(x)
+            f = float(r @ r)
+            history.append(f)
             for it in range(opt.refine_iterations):
                 g = jac[:, free]
                 scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), 1e-300))
@@ -419,36 +419,59 @@ class Estimator:
                 b = np.concatenate([-r, np.zeros(g.shape[1])])
                 dx = np.zeros(n)
                 dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]), lsmr_tol="auto").x
-                if np.max(np.abs(dx)) < 1e-6:
+                if np.max(np.abs(dx)) < 1e-5:
                     break
                 x_new = np.clip(x + dx, 0.0, 1.0)
-                r_new, jac_new = evaluate(x_new, free)
+                r_new, jac_new = evaluate(x_new)
                 f_new = float(r_new @ r_new)
                 if f_new < f:
                     gain = (f - f_new) / max(f, 1e-300)
                     x, r, jac, f = x_new, r_new, jac_new, f_new
                     lam = max(lam / 3.0, 1e-9)
+                    rejected = 0
                 else:
                     gain = 1.0
                     lam *= 4.0
+                    rejected += 1
                 history.append(f)
-                self.progress(f"refined: {phase} iteration {it + 1} objective {f:.4e}")
-                if gain < opt.refine_ftol:
+                self.progress(f"refined: {label} iteration {it + 1} objective {f:.4e}")
+                if gain < opt.refine_ftol or rejected == 3:
                     break
-            if phase == "prior":
-                break
-            # The healthy prior: units whose degree is not significant go back to 0, the
-            # rest is fitted again with them held there.
+            return x, r, jac, f
+
+        x = np.clip(start.astype(float), 0.0, 1.0)
+        free = np.ones(n, dtype=bool)
+        x, r, jac, f = fit(x, free, "fit")
+        # The prior for healthy mortar, by stepwise testing: a free unit whose degree is not
+        # significant (Wald statistic x^2 / var(x) below the chi-square bound, var from the
+        # Gauss-Newton covariance, which accounts for neighbours that trade off against it)
+        # goes back to 0; a unit held at 0 is released when the objective's slope says it is
+        # significant (score statistic). Refit, until nothing changes.
+        for round_ in range(4):
             sigma2 = f / max(r.size - np.count_nonzero(x), 1)
-            gain_if_zeroed = (x**2) * np.sum(jac**2, axis=0)
-            healthy = (x > 0) & (gain_if_zeroed <= opt.healthy_prior_chi2 * sigma2)
-            if not np.any(healthy):
+            changed = False
+            idx = np.flatnonzero(free)
+            if idx.size:
+                h = jac[:, idx].T @ jac[:, idx]
+                variance = sigma2 * np.diag(np.linalg.pinv(h, hermitian=True))
+                wald = x[idx] ** 2 / np.maximum(variance, 1e-300)
+                drop = idx[(x[idx] > 0) & (wald < opt.healthy_prior_chi2)]
+                if drop.size:
+                    x[drop] = 0.0
+                    free[drop] = False
+                    changed = True
+            held = np.flatnonzero(~free)
+            slope = jac[:, held].T @ r
+            score = slope**2 / np.maximum(sigma2 * np.sum(jac[:, held] ** 2, axis=0), 1e-300)
+            release = held[(slope < 0) & (score > opt.healthy_prior_chi2)]
+            if release.size:
+                free[release] = True
+                changed = True
+            if not changed:
                 break
-            x[healthy] = 0.0
-            free = ~healthy
-            r, jac = evaluate(x, free)
-            f = float(r @ r)
-            history.append(f)
+            self.progress(f"refined: prior round {round_ + 1}: {np.count_nonzero(~free)} "
+                          "units held healthy")
+            x, r, jac, f = fit(x, free, f"prior round {round_ + 1}")
         record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(history), x.copy())
         self.progress(f"refined: objective {f:.4e} after {len(history) - 1} iterations")
         return x, [record]
