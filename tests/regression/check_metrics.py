@@ -101,8 +101,9 @@ def compare(reference: dict[tuple[str, str], Row], new: dict[tuple[str, str], Ro
                                 f"reference {t_ref:.3g}")
             else:
                 notes.append(f"{name}: wall time {t_new:.3g} s (reference {t_ref:.3g} s)")
-    for key in new.keys() - reference.keys():
-        notes.append(f"{key[0]}/{key[1]}: not in the reference (not checked)")
+    if reference:
+        for key in sorted(new.keys() - reference.keys()):
+            notes.append(f"{key[0]}/{key[1]}: not in the reference (not checked)")
     if paper:
         for (scenario, method), row in new.items():
             if method in PAPER_METHODS and _known(row["E_paper"]):
