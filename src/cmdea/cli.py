@@ -216,17 +216,12 @@ def cmd_effect_index(args) -> None:
 
 
 def _read_estimate(path: str) -> np.ndarray:
-    import h5py
+    from cmdea.hdf5io import InputFileError, open_input
 
-    from cmdea.hdf5io import InputFileError
-
-    try:
-        with h5py.File(path, "r") as fh:
-            if "estimate/damage" not in fh:
-                raise InputFileError(f"--start: {path} has no /estimate/damage")
-            return fh["estimate/damage"][()]
-    except OSError:
-        raise InputFileError(f"--start: cannot read {path} as HDF5") from None
+    with open_input(path) as fh:
+        if "estimate/damage" not in fh:
+            raise InputFileError(f"--start: {path} has no /estimate/damage")
+        return fh["estimate/damage"][()]
 
 
 def cmd_estimate(args) -> None:

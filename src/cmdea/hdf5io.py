@@ -41,6 +41,17 @@ def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
         raise
 
 
+def open_input(path: str | Path) -> h5py.File:
+    """Open an input file for reading; InputFileError if it is missing or not HDF5."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"{path}: no such file")
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        raise InputFileError(f"{path}: not an HDF5 file") from None
+
+
 def write_dataset(group: h5py.Group, name: str, data, units: str, **attrs) -> h5py.Dataset:
     ds = group.create_dataset(name, data=np.asarray(data))
     ds.attrs["units"] = units
@@ -62,13 +73,7 @@ MEASURED_DATASETS = (
 def read_measured(path: str | Path) -> dict:
     """Read a measured file; InputFileError names a missing dataset or attribute."""
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(f"{path}: no such file")
-    try:
-        fh = h5py.File(path, "r")
-    except OSError:
-        raise InputFileError(f"{path}: not an HDF5 file") from None
-    with fh:
+    with open_input(path) as fh:
         out: dict = {}
         for name in MEASURED_DATASETS:
             if name not in fh:
@@ -159,13 +164,7 @@ def write_measured(
 
 def read_irregularity(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict]:
     path = Path(path)
-    if not path.is_file():
-        raise InputFileError(f"{path}: no such file")
-    try:
-        fh = h5py.File(path, "r")
-    except OSError:
-        raise InputFileError(f"{path}: not an HDF5 file") from None
-    with fh:
+    with open_input(path) as fh:
         for name in ("irregularity/x_m", "irregularity/z_m"):
             if name not in fh:
                 raise InputFileError(f"{path}: dataset /{name} is missing")

@@ -279,23 +279,13 @@ class CoupledModel:
         self.ca_c = tp.ca_damping_per_length * ca_dx
 
         self.n_slab_modes = 2 + tp.slab_bending_modes
-        slab_local = lambda x, s: x - s * tp.slab_length  # noqa: E731
-        self.pad_slab_shapes = np.ascontiguousarray(
-            track.free_free_mode_shapes(
-                slab_local(self.pad_x, self.pad_slab),
-                tp.slab_bending_modes,
-                tp.slab_length,
-                tp.slab_mass,
-            )[0]
-        )
-        self.ca_slab_shapes = np.ascontiguousarray(
-            track.free_free_mode_shapes(
-                slab_local(self.ca_x, self.ca_slab),
-                tp.slab_bending_modes,
-                tp.slab_length,
-                tp.slab_mass,
-            )[0]
-        )
+        def slab_shapes(x, slab):  # mode shapes of each point's own slab, at the point
+            return np.ascontiguousarray(track.free_free_mode_shapes(
+                x - slab * tp.slab_length, tp.slab_bending_modes, tp.slab_length, tp.slab_mass
+            )[0])
+
+        self.pad_slab_shapes = slab_shapes(self.pad_x, self.pad_slab)
+        self.ca_slab_shapes = slab_shapes(self.ca_x, self.ca_slab)
         self.slab_omega2 = track.free_free_omega2(
             tp.slab_bending_modes,
             tp.slab_length,
@@ -372,8 +362,8 @@ class CoupledModel:
         )
         self.pad_rail_shapes_t = np.ascontiguousarray(self.pad_rail_shapes.T)
 
-    def _rail_subsystem_omega_max(self, n_rail: int, load_factor: float) -> float:
-        """Highest frequency of rail + pads (slab held) + the wheels on linearised contact."""
+    def _rail_subsystem_stability_ratio(self, n_rail: int, load_factor: float) -> float:
+        """Stability ratio of rail + pads (slab held) + the wheels on linearised contact."""
         self._set_rail_modes(n_rail)
         tp = self.params.track
         kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
@@ -408,17 +398,17 @@ class CoupledModel:
         """The most rail modes for which h * omega_max < 2 (bisection on the rail subsystem)."""
         limit = self.STABILITY_MARGIN  # stability ratio, see stability()
         lo, hi = 1, 8
-        while self._rail_subsystem_omega_max(hi, self.DYNAMIC_LOAD_FACTOR) < limit:
+        while self._rail_subsystem_stability_ratio(hi, self.DYNAMIC_LOAD_FACTOR) < limit:
             lo, hi = hi, hi * 2
             if hi > 4096:
                 break
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            if self._rail_subsystem_omega_max(mid, self.DYNAMIC_LOAD_FACTOR) < limit:
+            if self._rail_subsystem_stability_ratio(mid, self.DYNAMIC_LOAD_FACTOR) < limit:
                 lo = mid
             else:
                 hi = mid
-        if self._rail_subsystem_omega_max(lo, self.DYNAMIC_LOAD_FACTOR) >= limit:
+        if self._rail_subsystem_stability_ratio(lo, self.DYNAMIC_LOAD_FACTOR) >= limit:
             raise ModelError("integration.sampling_rate: no rail mode count is stable")
         self._set_rail_modes(lo)
         return lo
