@@ -437,6 +437,13 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    import os
+
+    from threadpoolctl import threadpool_limits
+
+    # One BLAS thread per process: the workflow runs one job per core, and the timings and
+    # targets are per core. CMDEA_BLAS_THREADS overrides it.
+    threadpool_limits(int(os.environ.get("CMDEA_BLAS_THREADS", "1")))
     try:
         args.func(args)
     except (UsageError, ConfigError, ModelError, DamageSpecError, InputFileError) as exc:
