@@ -239,6 +239,22 @@ def test_bad_input_files(workdir, measured, capsys, tmp_path):
         assert not out.exists()
 
 
+def test_a_field_file_needs_no_contact_forces_or_truth(workdir, measured, tmp_path):
+    d, cfg = workdir
+    field = tmp_path / "field.h5"
+    with h5py.File(measured, "r") as src, h5py.File(field, "w") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in ("signal/wheel_acceleration", "signal/position_m", "irregularity"):
+            src.copy(src[name], dst, name=name)
+    out = tmp_path / "est.h5"
+    assert main(["estimate", str(field), "--config", str(cfg), "--generations", "3", "--quiet",
+                 "-o", str(out)]) == 0
+    with h5py.File(out, "r") as fh:
+        assert fh["estimate/damage"].shape == (10,)
+        assert "E" not in fh.attrs and "estimate/true_damage" not in fh
+
+
 def test_sampling_rate_must_agree(workdir, measured, capsys, tmp_path):
     d, _ = workdir
     cfg = tmp_path / "fs.yaml"

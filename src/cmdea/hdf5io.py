@@ -63,8 +63,6 @@ def write_dataset(group: h5py.Group, name: str, data, units: str, **attrs) -> h5
 MEASURED_DATASETS = (
     "signal/wheel_acceleration",
     "signal/position_m",
-    "signal/time_s",
-    "signal/contact_force_n",
     "irregularity/x_m",
     "irregularity/z_m",
 )
@@ -83,7 +81,9 @@ def read_measured(path: str | Path) -> dict:
         if "sampling_rate_hz" not in acc.attrs:
             raise InputFileError(f"{path}: /signal/wheel_acceleration has no sampling_rate_hz")
         out["sampling_rate_hz"] = float(acc.attrs["sampling_rate_hz"])
-        for name in ("track/damage", "track/estimated_damage", "signal/wheel_acceleration_clean"):
+        # Optional: a field measurement has no contact forces and no truth.
+        for name in ("track/damage", "track/estimated_damage", "signal/wheel_acceleration_clean",
+                     "signal/time_s", "signal/contact_force_n"):
             out[name] = fh[name][()] if name in fh else None
         out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh.attrs.items()}
     for key in ("speed_kmh", "config"):
