@@ -27,11 +27,6 @@ def hertz_force(compression: np.ndarray | float, g: float) -> np.ndarray:
     return (dz / g) ** 1.5
 
 
-def hertz_compression(force: float, g: float) -> float:
-    """Compression (m) that carries ``force`` (N): the inverse of :func:`hertz_force`."""
-    return g * force ** (2.0 / 3.0)
-
-
 def hertz_tangent_stiffness(force: float, g: float) -> float:
     """dp/d(dz) at a contact force (N/m): 1.5 p^(1/3) / G."""
     return 1.5 * force ** (1.0 / 3.0) / g

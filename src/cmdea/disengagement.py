@@ -40,11 +40,6 @@ def parse_damage_spec(spec: str | None, n_estimated: int) -> np.ndarray:
     return d
 
 
-def format_damage_spec(estimated: np.ndarray, tol: float = 0.0) -> str:
-    """Inverse of :func:`parse_damage_spec` for the units with d > tol."""
-    return ",".join(f"{i + 1}:{v:g}" for i, v in enumerate(estimated) if v > tol)
-
-
 def full_damage(
     geometry: TrackGeometry, estimated: np.ndarray, known: np.ndarray | None = None
 ) -> np.ndarray:
@@ -62,11 +57,6 @@ def full_damage(
     first = geometry.first_estimated_unit
     out[..., first : first + geometry.n_estimated] = estimated
     return out
-
-
-def estimated_part(geometry: TrackGeometry, damage: np.ndarray) -> np.ndarray:
-    first = geometry.first_estimated_unit
-    return np.asarray(damage)[..., first : first + geometry.n_estimated]
 
 
 def effect_index(

@@ -108,9 +108,6 @@ class TrackGeometry:
         """Position of the end of the last estimated unit (m)."""
         return (self.slabs - self.known_slabs_after) * self.slab_length
 
-    def unit_start(self, model_unit: int | np.ndarray) -> np.ndarray | float:
-        """Start position (m) of a 0-based model unit."""
-        return np.asarray(model_unit) * self.unit_length
 
 
 def rail_mode_shapes(
