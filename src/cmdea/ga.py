@@ -46,28 +46,50 @@ Stopping, checked after every generation:
   objective in generation 0 (and a finite one), it is returned at once (``status = 2``,
   ``success = True``).
 
+Callback: ``callback(intermediate_result: OptimizeResult)`` is scipy's convention (the
+parameter must carry that name; ``x``, ``fun``, ``nit``, ``nfev``, ``population`` and
+``population_f`` of the best found so far); any other callable is called as
+``callback(generation, best_f, best_x)``. Either is called after every generation, generation
+0 included, and stops the run by raising ``StopIteration``: the best found so far is returned
+with ``status = 99`` and ``success = False``, as :func:`scipy.optimize.minimize` reports it.
+
 All random numbers come from the ``rng`` passed in, so a given seed reproduces a run bit for
-bit.
+bit. Without one (``rng=None``) a new generator seeded with :data:`DEFAULT_SEED` is used, so
+that the same call gives the same bits every time rather than fresh entropy.
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-__all__ = ["GAOptions", "minimize_ga"]
+__all__ = [
+    "DEFAULT_SEED",
+    "GAOptions",
+    "blx_alpha_crossover",
+    "elite_indices",
+    "gaussian_mutation",
+    "minimize_ga",
+    "tournament_selection",
+]
+
+DEFAULT_SEED = 0
+"""Seed of the generator :func:`minimize_ga` uses when called without ``rng``."""
 
 _STATUS_STALL = 0
 _STATUS_MAX_GENERATIONS = 1
 _STATUS_PRIOR_ACCEPTED = 2
+_STATUS_CALLBACK = 99  # scipy.optimize.minimize's status for a callback's StopIteration
 
 _MESSAGES = {
     _STATUS_STALL: "Best objective stalled within ftol for stall_generations generations.",
     _STATUS_MAX_GENERATIONS: "Maximum number of generations reached.",
     _STATUS_PRIOR_ACCEPTED: "Row 0 of the initial population has the lowest objective.",
+    _STATUS_CALLBACK: "`callback` raised `StopIteration`.",
 }
 
 
@@ -163,15 +185,221 @@ def _evaluate(objective: Callable[[np.ndarray], np.ndarray], x: np.ndarray) -> n
     return np.where(np.isnan(values), np.inf, values)
 
 
+# ----------------------------------------------------------------------------- operators
+def tournament_selection(
+    fitness: np.ndarray, n_parents: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Indices of ``n_parents`` parents, each the better of two individuals drawn uniformly
+    with replacement (binary tournament; a tie goes to the first draw)."""
+    contenders = rng.integers(0, fitness.size, size=(n_parents, 2))
+    first_wins = fitness[contenders[:, 0]] <= fitness[contenders[:, 1]]
+    return np.where(first_wins, contenders[:, 0], contenders[:, 1])
+
+
+def blx_alpha_crossover(
+    a: np.ndarray,
+    b: np.ndarray,
+    alpha: float,
+    probability: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Two children per parent pair ``(a[k], b[k])``, rows interleaved (a-child, b-child).
+
+    A pair is crossed with ``probability``: each child's gene is drawn uniformly from the
+    parents' interval widened by ``alpha`` times their distance on each side (BLX-alpha,
+    Eshelman and Schaffer 1993) and clipped to the bounds. An uncrossed pair is copied.
+    """
+    n_pairs, n_params = a.shape
+    crossed = rng.random(n_pairs) < probability
+    span = np.abs(a - b)
+    low = np.minimum(a, b) - alpha * span
+    high = np.maximum(a, b) + alpha * span
+    u = rng.random((2, n_pairs, n_params))
+    blend = np.clip(low + u * (high - low), lower, upper)
+    children = np.empty((2 * n_pairs, n_params))
+    children[0::2] = np.where(crossed[:, None], blend[0], a)
+    children[1::2] = np.where(crossed[:, None], blend[1], b)
+    return children
+
+
+def gaussian_mutation(
+    children: np.ndarray,
+    probability: float,
+    step: np.ndarray | float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Each gene displaced with ``probability`` by a Gaussian step of standard deviation
+    ``step`` and clipped to the bounds (so the bounds themselves are reachable exactly)."""
+    mutate = rng.random(children.shape) < probability
+    noise = rng.standard_normal(children.shape) * step
+    return np.where(mutate, np.clip(children + noise, lower, upper), children)
+
+
+def elite_indices(fitness: np.ndarray, count: int) -> np.ndarray:
+    """The ``count`` best individuals (stable order: the earlier of equals first)."""
+    return np.argsort(fitness, kind="stable")[:count]
+
+
+# ----------------------------------------------------------------------------- the run
+Callback = Callable[..., object]
+
+
+def _notifier(callback: Callback | None) -> Callable[[OptimizeResult], bool]:
+    """Call ``callback`` in its own convention; True when it asked to stop (StopIteration)."""
+    if callback is None:
+        return lambda state: False
+    try:
+        scipy_style = set(inspect.signature(callback).parameters) == {"intermediate_result"}
+    except (TypeError, ValueError):  # a callable without an introspectable signature
+        scipy_style = False
+
+    def notify(state: OptimizeResult) -> bool:
+        try:
+            if scipy_style:
+                callback(intermediate_result=state)
+            else:
+                callback(state.nit, state.fun, state.x)
+        except StopIteration:
+            return True
+        return False
+
+    return notify
+
+
+@dataclass
+class _Search:
+    """The state of one run: the population, the best found so far and the counts."""
+
+    population: np.ndarray
+    fitness: np.ndarray
+    nfev: int
+    best_x: np.ndarray | None = None
+    best_f: float = np.inf
+    history: list[float] = field(default_factory=list)  # the best of each generation
+    best_so_far: list[float] = field(default_factory=list)  # the best found, per generation
+
+    def record(self) -> None:
+        """Note this generation's best; keep it if it beats the best found so far."""
+        index = int(np.argmin(self.fitness))
+        value = float(self.fitness[index])
+        self.history.append(value)
+        if self.best_x is None or value < self.best_f:
+            self.best_f = value
+            self.best_x = self.population[index].copy()
+        self.best_so_far.append(self.best_f)
+
+    def intermediate(self, nit: int) -> OptimizeResult:
+        return OptimizeResult(
+            x=self.best_x.copy(),
+            fun=self.best_f,
+            nit=nit,
+            nfev=self.nfev,
+            population=self.population.copy(),
+            population_f=self.fitness.copy(),
+        )
+
+    def result(self, status: int, nit: int, early_exit: bool = False) -> OptimizeResult:
+        return OptimizeResult(
+            x=self.best_x.copy(),
+            fun=self.best_f,
+            nfev=self.nfev,
+            nit=nit,
+            success=status not in (_STATUS_MAX_GENERATIONS, _STATUS_CALLBACK),
+            status=status,
+            message=_MESSAGES[status],
+            history_best=np.asarray(self.history),
+            early_exit=early_exit,
+            population=self.population.copy(),
+            population_f=self.fitness.copy(),
+        )
+
+
+def _seed_rows(
+    initial_population: np.ndarray | None,
+    n_params: int,
+    size: int,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    early_exit_if_first_best: bool,
+) -> np.ndarray:
+    """The given rows of generation 0, checked (shape, bounds)."""
+    if initial_population is None:
+        if early_exit_if_first_best:
+            raise ValueError("early_exit_if_first_best requires an initial_population")
+        return np.empty((0, n_params))
+    seeds = np.array(initial_population, dtype=float, ndmin=2)
+    if seeds.ndim != 2 or seeds.shape[1] != n_params or not 1 <= seeds.shape[0] <= size:
+        raise ValueError(
+            f"initial_population must have shape (k, {n_params}) with 1 <= k <= "
+            f"population_size = {size}, got {np.shape(initial_population)}"
+        )
+    if not np.all((seeds >= lower) & (seeds <= upper)):
+        raise ValueError("initial_population has values outside bounds")
+    return seeds
+
+
+def _generation(
+    search: _Search,
+    objective: Callable[[np.ndarray], np.ndarray],
+    generation: int,
+    options: GAOptions,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    rng: np.random.Generator,
+) -> None:
+    """Replace the population by the next: elites, then selected, crossed, mutated children."""
+    population, fitness = search.population, search.fitness
+    n_children = options.population_size - options.elite_count
+    n_pairs = (n_children + 1) // 2
+    elites = elite_indices(fitness, options.elite_count)
+    parents = tournament_selection(fitness, 2 * n_pairs, rng)
+    children = blx_alpha_crossover(
+        population[parents[0::2]],
+        population[parents[1::2]],
+        options.blend_alpha,
+        options.crossover_probability,
+        lower,
+        upper,
+        rng,
+    )[:n_children]
+    parents = parents[:n_children]
+    shrink = 1.0 - options.mutation_shrink * (generation - 1) / options.max_generations
+    step = options.mutation_scale * (upper - lower) * shrink
+    children = gaussian_mutation(children, options.mutation_probability, step, lower, upper, rng)
+
+    # Only children that differ from their parent are evaluated; the others keep its value.
+    children_f = fitness[parents].copy()
+    changed = np.any(children != population[parents], axis=1)
+    if np.any(changed):
+        children_f[changed] = _evaluate(objective, children[changed])
+        search.nfev += int(np.count_nonzero(changed))
+    search.population = np.vstack([population[elites], children])
+    search.fitness = np.concatenate([fitness[elites], children_f])
+
+
+def _stalled(search: _Search, generation: int, options: GAOptions) -> bool:
+    """The best found has not improved by more than ftol over stall_generations."""
+    if generation < options.stall_generations:
+        return False
+    reference = search.best_so_far[generation - options.stall_generations]
+    return bool(
+        np.isfinite(reference) and reference - search.best_f <= options.ftol * abs(reference)
+    )
+
+
 def minimize_ga(
     objective: Callable[[np.ndarray], np.ndarray],
     n_params: int,
-    rng: np.random.Generator,
+    rng: np.random.Generator | None = None,
     bounds: tuple[float, float] = (0.0, 1.0),
     options: GAOptions = GAOptions(),  # noqa: B008 - frozen, immutable default
     initial_population: np.ndarray | None = None,
     early_exit_if_first_best: bool = False,
-    callback: Callable[[int, float, np.ndarray], None] | None = None,
+    callback: Callback | None = None,
 ) -> OptimizeResult:
     """Minimise a batched ``objective`` over a box with a real-coded genetic algorithm.
 
@@ -182,7 +410,7 @@ def minimize_ga(
     n_params
         Number of parameters (genes) per individual.
     rng
-        Source of every random draw.
+        Source of every random draw; None: ``numpy.random.default_rng(DEFAULT_SEED)``.
     bounds
         ``(lower, upper)``, scalars or arrays of length ``n_params``; ``lower < upper``.
     options
@@ -194,8 +422,9 @@ def minimize_ga(
         Return row 0 of ``initial_population`` after generation 0 if its objective is the
         weakly lowest of that generation (the paper's a-priori healthy-state rule).
     callback
-        Called as ``callback(generation, best_f, best_x)`` after each generation, generation 0
-        included, with the best found so far.
+        ``callback(intermediate_result)`` (scipy's convention, an OptimizeResult) or
+        ``callback(generation, best_f, best_x)``, after each generation, generation 0
+        included, with the best found so far; raising StopIteration stops the run.
 
     Returns
     -------
@@ -209,118 +438,33 @@ def minimize_ga(
     options.validate()
     if not _is_int(n_params) or n_params < 1:
         raise ValueError(f"n_params must be an integer >= 1, got {n_params!r}")
+    if rng is None:
+        rng = np.random.default_rng(DEFAULT_SEED)
     if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise TypeError(f"rng must be a numpy.random.Generator or None, got {type(rng).__name__}")
     lower, upper = _bounds_arrays(bounds, n_params)
-    width = upper - lower
     size = options.population_size
+    seeds = _seed_rows(
+        initial_population, n_params, size, lower, upper, early_exit_if_first_best
+    )
+    random_rows = lower + rng.random((size - seeds.shape[0], n_params)) * (upper - lower)
+    population = np.vstack([seeds, random_rows])
+    search = _Search(population, _evaluate(objective, population), size)
+    search.record()
+    notify = _notifier(callback)
+    if notify(search.intermediate(0)):
+        return search.result(_STATUS_CALLBACK, 0)
 
-    if initial_population is None:
-        if early_exit_if_first_best:
-            raise ValueError("early_exit_if_first_best requires an initial_population")
-        seeds = np.empty((0, n_params))
-    else:
-        seeds = np.array(initial_population, dtype=float, ndmin=2)
-        if seeds.ndim != 2 or seeds.shape[1] != n_params or not 1 <= seeds.shape[0] <= size:
-            raise ValueError(
-                f"initial_population must have shape (k, {n_params}) with 1 <= k <= "
-                f"population_size = {size}, got {np.shape(initial_population)}"
-            )
-        if not np.all((seeds >= lower) & (seeds <= upper)):
-            raise ValueError("initial_population has values outside bounds")
-
-    n_random = size - seeds.shape[0]
-    population = np.vstack([seeds, lower + rng.random((n_random, n_params)) * width])
-    fitness = _evaluate(objective, population)
-    nfev = size
-
-    best_index = int(np.argmin(fitness))
-    best_x = population[best_index].copy()
-    best_f = float(fitness[best_index])
-    history = [best_f]
-    best_so_far = [best_f]
-    if callback is not None:
-        callback(0, best_f, best_x.copy())
-
-    def result(status: int, nit: int, early_exit: bool) -> OptimizeResult:
-        return OptimizeResult(
-            x=best_x.copy(),
-            fun=best_f,
-            nfev=nfev,
-            nit=nit,
-            success=status != _STATUS_MAX_GENERATIONS,
-            status=status,
-            message=_MESSAGES[status],
-            history_best=np.asarray(history),
-            early_exit=early_exit,
-            population=population.copy(),
-            population_f=fitness.copy(),
-        )
-
+    fitness = search.fitness
     if early_exit_if_first_best and np.isfinite(fitness[0]) and fitness[0] <= fitness.min():
-        best_x = population[0].copy()
-        best_f = float(fitness[0])
-        return result(_STATUS_PRIOR_ACCEPTED, 0, True)
-
-    elite_count = options.elite_count
-    n_children = size - elite_count
-    n_pairs = (n_children + 1) // 2
-    alpha = options.blend_alpha
-    step = options.mutation_scale * width
+        search.best_x, search.best_f = population[0].copy(), float(fitness[0])
+        return search.result(_STATUS_PRIOR_ACCEPTED, 0, early_exit=True)
 
     for generation in range(1, options.max_generations + 1):
-        order = np.argsort(fitness, kind="stable")
-        elites = order[:elite_count]
-
-        # Binary tournament selection of 2 * n_pairs parents.
-        contenders = rng.integers(0, size, size=(2 * n_pairs, 2))
-        first_wins = fitness[contenders[:, 0]] <= fitness[contenders[:, 1]]
-        parents = np.where(first_wins, contenders[:, 0], contenders[:, 1])
-        a = population[parents[0::2]]
-        b = population[parents[1::2]]
-
-        # BLX-alpha crossover per pair.
-        crossed = rng.random(n_pairs) < options.crossover_probability
-        span = np.abs(a - b)
-        low = np.minimum(a, b) - alpha * span
-        high = np.maximum(a, b) + alpha * span
-        u = rng.random((2, n_pairs, n_params))
-        blend = np.clip(low + u * (high - low), lower, upper)
-        children = np.empty((2 * n_pairs, n_params))
-        children[0::2] = np.where(crossed[:, None], blend[0], a)
-        children[1::2] = np.where(crossed[:, None], blend[1], b)
-        children = children[:n_children]
-        parents = parents[:n_children]
-
-        # Gaussian mutation per gene.
-        mutate = rng.random((n_children, n_params)) < options.mutation_probability
-        shrink = 1.0 - options.mutation_shrink * (generation - 1) / options.max_generations
-        noise = rng.standard_normal((n_children, n_params)) * (step * shrink)
-        children = np.where(mutate, np.clip(children + noise, lower, upper), children)
-
-        # Evaluate only children that differ from their parent.
-        children_f = fitness[parents].copy()
-        changed = np.any(children != population[parents], axis=1)
-        if np.any(changed):
-            children_f[changed] = _evaluate(objective, children[changed])
-            nfev += int(np.count_nonzero(changed))
-
-        population = np.vstack([population[elites], children])
-        fitness = np.concatenate([fitness[elites], children_f])
-
-        gen_index = int(np.argmin(fitness))
-        gen_best = float(fitness[gen_index])
-        history.append(gen_best)
-        if gen_best < best_f:
-            best_f = gen_best
-            best_x = population[gen_index].copy()
-        best_so_far.append(best_f)
-        if callback is not None:
-            callback(generation, best_f, best_x.copy())
-
-        if generation >= options.stall_generations:
-            reference = best_so_far[generation - options.stall_generations]
-            if np.isfinite(reference) and reference - best_f <= options.ftol * abs(reference):
-                return result(_STATUS_STALL, generation, False)
-
-    return result(_STATUS_MAX_GENERATIONS, options.max_generations, False)
+        _generation(search, objective, generation, options, lower, upper, rng)
+        search.record()
+        if notify(search.intermediate(generation)):
+            return search.result(_STATUS_CALLBACK, generation)
+        if _stalled(search, generation, options):
+            return search.result(_STATUS_STALL, generation)
+    return search.result(_STATUS_MAX_GENERATIONS, options.max_generations)
