@@ -176,6 +176,13 @@ estimation:
     value: 0.9
     unit: "-"
     source: "mutation step narrowed linearly to 10 % over the generations, for a finer late search"
+  blend_alpha:
+    value: 0.5
+    unit: "-"
+    source: >-
+      BLX-alpha crossover: a child's gene is drawn from the parents' interval widened by alpha
+      times their distance on each side; 0.5 is the value Eshelman and Schaffer (1993, Foundations
+      of Genetic Algorithms 2) recommend (the paper gives no operator)
   stall_generations:
     value: 100
     unit: "-"
@@ -219,6 +226,13 @@ estimation:
       refined method: units this far apart are perturbed in the same simulation for the
       Jacobian; a loose unit's effect on the signal has fallen below 0.4 % of its peak 25 units
       (16 m) after it (measured on the paper's track)
+  refine_jacobian_step:
+    value: 1.0e-4
+    unit: "-"
+    source: >-
+      refined method: forward-difference step of a degree for the Jacobian (taken backwards
+      within this of d = 1); chosen small against the degrees that matter (detection threshold
+      0.05) and far above the relative round-off of the simulated acceleration (1e-16)
   refine_iterations:
     value: 10
     unit: "-"
@@ -227,6 +241,44 @@ estimation:
     value: 1.0e-6
     unit: "-"
     source: "refined method: stop when an accepted step lowers the objective by less than this share"
+  refine_step_tol:
+    value: 1.0e-5
+    unit: "-"
+    source: >-
+      refined method: stop when the largest change of a degree a step proposes is below this
+      (chosen: far below the 0.05 detection threshold)
+  refine_initial_damping:
+    value: 1.0e-3
+    unit: "-"
+    source: >-
+      refined method: Levenberg-Marquardt damping at the start, relative to each column's
+      squared norm (Marquardt's scaling); 1e-3 is the tau Madsen, Nielsen and Tingleff, Methods
+      for Non-Linear Least Squares Problems (IMM, DTU, 2004, Sec. 3.2) suggest when the start
+      (here the improved estimate) is not known to be close
+  refine_damping_decrease:
+    value: 3.0
+    unit: "-"
+    source: >-
+      refined method: the damping is divided by this after an accepted step; 3 is the largest
+      decrease of the gain-ratio rule of Madsen, Nielsen and Tingleff (2004, Sec. 3.2)
+  refine_damping_increase:
+    value: 4.0
+    unit: "-"
+    source: >-
+      refined method: the damping is multiplied by this after a rejected step (chosen; the same
+      reference doubles it and doubles the factor at every further rejection)
+  refine_min_damping:
+    value: 1.0e-9
+    unit: "-"
+    source: >-
+      refined method: the damping is not decreased below this (chosen: a Gauss-Newton step in
+      effect)
+  refine_max_rejections:
+    value: 3
+    unit: "-"
+    source: >-
+      refined method: stop after this many rejected steps in a row, the damping then 4^3 = 64
+      times higher (chosen: each rejection costs one batched pass)
   healthy_prior_chi2:
     value: 6.63
     unit: "-"
@@ -234,3 +286,9 @@ estimation:
       refined method: a unit is held at 0 unless its degree is significant: Wald statistic
       x^2/var(x) (Gauss-Newton covariance from the residual variance) above this chi-square
       bound (1 degree of freedom, 99 %); a held unit is released when its score statistic exceeds it
+  healthy_prior_rounds:
+    value: 4
+    unit: "-"
+    source: >-
+      refined method: rounds of the stepwise tests at most, each followed by a refit of the free
+      units (chosen: one refit costs up to refine_iterations batched passes)

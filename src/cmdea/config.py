@@ -198,64 +198,51 @@ __all__ = [
 
 
 def estimation_options(config: dict, max_generations: int | None = None):
-    """The estimator's options from the ``estimation`` section (validated)."""
+    """The estimator's options (an EstimationOptions, validated) from the ``estimation``
+    section, which holds the GA's settings too; ``max_generations`` replaces the section's."""
+    import dataclasses
+
     from cmdea.estimation import EstimationOptions
     from cmdea.ga import GAOptions
 
-    v = values(config)["estimation"]
+    section = dict(values(config)["estimation"])
+    if max_generations is not None:
+        section["max_generations"] = max_generations
 
-    def whole(key):
-        value = (
-            v[key]
-            if not (key == "max_generations" and max_generations is not None)
-            else max_generations
-        )
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
-            name = (
-                "--generations"
-                if key == "max_generations" and max_generations is not None
-                else f"estimation.{key}"
-            )
-            raise ConfigError(f"{name}: {value!r} must be a whole number")
-        return int(value)
-
-    def real(key):
-        value = v[key]
+    def typed(name: str, kind: str):
+        value, where = section[name], f"estimation.{name}"
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ConfigError(f"{where}: {value!r} must be true or false")
+            return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"estimation.{key}: {value!r} must be a number")
+            raise ConfigError(f"{where}: {value!r} must be a number")
+        if kind == "int":
+            if int(value) != value:
+                raise ConfigError(f"{where}: {value!r} must be a whole number")
+            return int(value)
         return float(value)
 
-    early = v["early_exit"]
-    if not isinstance(early, bool):
-        raise ConfigError(f"estimation.early_exit: {early!r} must be true or false")
+    def settings(cls) -> dict:
+        # The fields' annotations name the kind ("int", "float", "bool"; strings when postponed).
+        kinds = {f.name: f.type if isinstance(f.type, str) else f.type.__name__
+                 for f in dataclasses.fields(cls) if f.name != "ga"}
+        return {name: typed(name, kind) for name, kind in kinds.items()}
+
+    names = {f.name for cls in (GAOptions, EstimationOptions) for f in dataclasses.fields(cls)}
+    for key in section:
+        if key not in names:
+            raise ConfigError(f"estimation.{key}: not a setting of the estimators")
+    missing = sorted(names - set(section) - {"ga"})
+    if missing:
+        raise ConfigError(f"estimation.{missing[0]}: missing")
     try:
-        options = EstimationOptions(
-            ga=GAOptions(
-                population_size=whole("population_size"),
-                max_generations=whole("max_generations"),
-                crossover_probability=real("crossover_probability"),
-                mutation_probability=real("mutation_probability"),
-                elite_count=whole("elite_count"),
-                stall_generations=whole("stall_generations"),
-                ftol=real("ftol"),
-                mutation_scale=real("mutation_scale"),
-                mutation_shrink=real("mutation_shrink"),
-            ),
-            phase_units=whole("phase_units"),
-            units_per_phase=whole("units_per_phase"),
-            compare_units=whole("compare_units"),
-            settle_units=whole("settle_units"),
-            initial_prior_beta=real("initial_prior_beta"),
-            early_exit=early,
-            refine_colour_spacing=whole("refine_colour_spacing"),
-            refine_iterations=whole("refine_iterations"),
-            refine_ftol=real("refine_ftol"),
-            healthy_prior_chi2=real("healthy_prior_chi2"),
-        )
+        options = EstimationOptions(ga=GAOptions(**settings(GAOptions)),
+                                    **settings(EstimationOptions))
         options.validate()
     except ValueError as exc:
         message = str(exc)
-        if not message.startswith("estimation.") and not message.startswith("--"):
+        if not message.startswith("estimation."):
             message = f"estimation.{message}"
         raise ConfigError(message) from None
     return options

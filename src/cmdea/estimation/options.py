@@ -1,0 +1,134 @@
+"""The estimators' settings and what they return.
+
+Every setting has its value and its source in the ``estimation`` section of config/model.yaml;
+the defaults here are the same values, for use without a configuration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cmdea.ga import GAOptions
+
+Progress = Callable[[str], None]
+
+
+def _whole(value: object, minimum: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
+
+
+def _finite(value: object) -> bool:
+    return (
+        isinstance(value, int | float | np.integer | np.floating)
+        and not isinstance(value, bool)
+        and bool(np.isfinite(value))
+    )
+
+
+@dataclass(frozen=True)
+class EstimationOptions:
+    """Settings of the three estimators (names as in the ``estimation`` section)."""
+
+    ga: GAOptions = field(default_factory=GAOptions)
+    # The paper's phases (improved method).
+    phase_units: int = 4
+    units_per_phase: int = 2
+    compare_units: int = 4
+    settle_units: int = 2
+    initial_prior_beta: float = 1.0
+    early_exit: bool = True
+    # The refined method: the Jacobian.
+    refine_colour_spacing: int = 25
+    refine_jacobian_step: float = 1e-4
+    # The refined method: Levenberg-Marquardt.
+    refine_iterations: int = 10
+    refine_ftol: float = 1e-6
+    refine_step_tol: float = 1e-5
+    refine_initial_damping: float = 1e-3
+    refine_damping_decrease: float = 3.0
+    refine_damping_increase: float = 4.0
+    refine_min_damping: float = 1e-9
+    refine_max_rejections: int = 3
+    # The refined method: the prior for healthy mortar.
+    healthy_prior_chi2: float = 6.63
+    healthy_prior_rounds: int = 4
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first setting outside its allowed range."""
+        self.ga.validate()
+        self._validate_phases()
+        self._validate_refinement()
+
+    def _validate_phases(self) -> None:
+        if not _whole(self.units_per_phase, 1):
+            raise ValueError(f"estimation.units_per_phase: {self.units_per_phase} must be >= 1")
+        if not _whole(self.phase_units, self.units_per_phase):
+            raise ValueError(
+                f"estimation.phase_units: {self.phase_units} must be >= "
+                f"units_per_phase ({self.units_per_phase})"
+            )
+        lead = self.phase_units - self.units_per_phase
+        if not (_whole(self.compare_units, lead + 1) and self.compare_units <= self.phase_units):
+            raise ValueError(
+                f"estimation.compare_units: {self.compare_units} must be in "
+                f"{lead + 1}..{self.phase_units}"
+            )
+        if not (_finite(self.initial_prior_beta) and self.initial_prior_beta >= 1.0):
+            raise ValueError(
+                f"estimation.initial_prior_beta: {self.initial_prior_beta} must be "
+                ">= 1 (1 = uniform)"
+            )
+        if not _whole(self.settle_units, 0):
+            raise ValueError(
+                f"estimation.settle_units: {self.settle_units} must be a whole number >= 0"
+            )
+
+    def _validate_refinement(self) -> None:
+        for name in ("refine_iterations", "healthy_prior_rounds"):
+            if not _whole(getattr(self, name), 0):
+                raise ValueError(f"estimation.{name}: {getattr(self, name)} must be a whole "
+                                 "number >= 0")
+        if not _whole(self.refine_max_rejections, 1):
+            raise ValueError(f"estimation.refine_max_rejections: {self.refine_max_rejections} "
+                             "must be a whole number >= 1")
+        if not _whole(self.refine_colour_spacing, self.phase_units - self.units_per_phase + 2):
+            raise ValueError(
+                f"estimation.refine_colour_spacing: {self.refine_colour_spacing} "
+                "must exceed the units a loose unit reaches ahead of itself"
+            )
+        if not (_finite(self.refine_jacobian_step) and 0 < self.refine_jacobian_step <= 0.5):
+            raise ValueError(f"estimation.refine_jacobian_step: {self.refine_jacobian_step} "
+                             "must be in (0, 0.5] (a step in a degree)")
+        for name in ("refine_initial_damping", "refine_ftol", "refine_step_tol",
+                     "refine_min_damping", "healthy_prior_chi2"):
+            value = getattr(self, name)
+            positive = name == "refine_initial_damping"
+            if not (_finite(value) and (value > 0 if positive else value >= 0)):
+                raise ValueError(f"estimation.{name}: {value} must be "
+                                 f"{'> 0' if positive else '>= 0'} and finite")
+        for name in ("refine_damping_decrease", "refine_damping_increase"):
+            value = getattr(self, name)
+            if not (_finite(value) and value > 1):
+                raise ValueError(f"estimation.{name}: {value} must be a factor > 1")
+
+
+@dataclass
+class PhaseRecord:
+    units: tuple[int, ...]  # 1-based estimated-unit numbers
+    best_objective: np.ndarray  # per generation (GA) or per iteration (refinement)
+    estimate: np.ndarray
+    early_exit: bool = False
+
+
+@dataclass
+class EstimationResult:
+    damage: np.ndarray  # (n_estimated,)
+    method: str
+    phases: list[PhaseRecord]
+    n_forward_evaluations: int  # damage vectors simulated (each batch member counts once)
+    n_simulated_samples: int  # sum over those simulations of the samples they ran
+    wall_time_s: float
+    improved_damage: np.ndarray | None = None  # the refined method's starting point

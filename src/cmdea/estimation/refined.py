@@ -1,0 +1,184 @@
+"""Ours: the improved estimate refined by a bounded Levenberg-Marquardt fit of all units at once.
+
+The fit runs over the whole pass, so that no unit is estimated with its successors taken as 0
+and no phase inherits the errors of the one before. The Jacobian is sparse in a known way: a
+unit changes the signal from a few units before it to some units after it. Units
+``refine_colour_spacing`` apart are therefore perturbed in the same simulation
+(Curtis-Powell-Reid colouring), so one batched pass of spacing + 1 damage vectors gives every
+column. Each step solves the bounded linearised problem exactly (scipy.optimize.lsq_linear).
+
+The prior for healthy mortar then holds at 0 every unit whose degree is not significant, by
+stepwise Wald and score tests at the ``healthy_prior_chi2`` bound, and the fit is repeated
+until the set of held units no longer changes. The constants of the damping and of the tests
+are settings (:class:`EstimationOptions`), with their sources in config/model.yaml.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from cmdea.estimation.options import PhaseRecord
+from cmdea.estimation.windows import PassWindows
+from cmdea.model import SimulationState
+
+_TINY = 1e-300  # keeps a ratio finite when its denominator vanishes
+
+
+@dataclass
+class PassFit:
+    """The least-squares problem of the whole pass: residuals and their Jacobian."""
+
+    w: PassWindows
+    state: SimulationState  # at sample s0, settle_units before the first phase's window
+    n_sim: int  # samples simulated after s0
+    c0: int  # the first compared sample, counted from s0 + 1
+    target: np.ndarray  # the compared measured samples
+    unit_of_sample: np.ndarray  # the unit whose band each compared sample falls in
+    history: list[float] = field(default_factory=list)  # objective after every iteration
+
+    @classmethod
+    def of(cls, w: PassWindows) -> PassFit:
+        opt, geo = w.options, w.geometry
+        n, lead = geo.n_estimated, w.preceding_units
+        sim_start = max(-lead - opt.settle_units, -w.lead_units)
+        s0 = w.sample_at(w.unit_position(sim_start))
+        c0 = w.sample_at(w.unit_position(-lead)) - s0
+        n_sim = w.model.n_samples - 1 - s0
+        state = w.lead_state(np.zeros(n), s0)
+        target = w.target(s0, n_sim)[c0:]
+        positions = w.model.position_m[s0 + 1 : s0 + 1 + n_sim][c0:]
+        back = lead + 1  # units before a unit whose samples it affects: its preceding units
+        unit_of_sample = np.floor(
+            (positions - geo.estimated_start) / geo.unit_length + back
+        ).astype(int)
+        return cls(w, state, n_sim, c0, target, unit_of_sample)
+
+    @property
+    def spacing(self) -> int:
+        return min(self.w.options.refine_colour_spacing, self.w.geometry.n_estimated)
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals at ``x`` and their forward-difference Jacobian, in one batched pass."""
+        n, spacing = x.size, self.spacing
+        step = self.w.options.refine_jacobian_step
+        h = np.where(x + step <= 1.0, step, -step)
+        batch = np.repeat(x[None, :], spacing + 1, axis=0)
+        for c in range(spacing):
+            units = np.arange(c, n, spacing)
+            batch[c + 1, units] += h[units]
+        acc = self.w.simulate(batch, self.state, self.n_sim)[:, self.c0 :]
+        r = acc[0] - self.target
+        jac = np.zeros((r.size, n))
+        for c in range(spacing):
+            diff = acc[c + 1] - acc[0]
+            for i in range(c, n, spacing):
+                # Samples of unit i's band: from `back` units before it to `spacing - back`
+                # after, which the colouring keeps apart from the other units of colour c.
+                band = (self.unit_of_sample >= i) & (self.unit_of_sample < i + spacing)
+                jac[band, i] = diff[band] / h[i]
+        return r, jac
+
+
+def _damped_step(
+    jac: np.ndarray, r: np.ndarray, x: np.ndarray, free: np.ndarray, lam: float
+) -> np.ndarray:
+    """The bounded Levenberg-Marquardt step of the free units (Marquardt's column scaling)."""
+    g = jac[:, free]
+    scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
+    a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
+    b = np.concatenate([-r, np.zeros(g.shape[1])])
+    dx = np.zeros(x.size)
+    dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]), lsmr_tol="auto").x
+    return dx
+
+
+def levenberg_marquardt(
+    problem: PassFit, x: np.ndarray, free: np.ndarray, label: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Bounded Levenberg-Marquardt over the free units; the others stay as they are.
+
+    Returns the degrees, the residuals, the Jacobian and the objective at the end.
+    """
+    opt = problem.w.options
+    lam = opt.refine_initial_damping
+    rejected = 0
+    r, jac = problem.evaluate(x)
+    f = float(r @ r)
+    problem.history.append(f)
+    for it in range(opt.refine_iterations):
+        dx = _damped_step(jac, r, x, free, lam)
+        if np.max(np.abs(dx)) < opt.refine_step_tol:
+            break
+        x_new = np.clip(x + dx, 0.0, 1.0)
+        r_new, jac_new = problem.evaluate(x_new)
+        f_new = float(r_new @ r_new)
+        if f_new < f:
+            gain = (f - f_new) / max(f, _TINY)
+            x, r, jac, f = x_new, r_new, jac_new, f_new
+            lam = max(lam / opt.refine_damping_decrease, opt.refine_min_damping)
+            rejected = 0
+        else:
+            gain = 1.0
+            lam *= opt.refine_damping_increase
+            rejected += 1
+        problem.history.append(f)
+        problem.w.progress(f"refined: {label} iteration {it + 1} objective {f:.4e}")
+        if gain < opt.refine_ftol or rejected >= opt.refine_max_rejections:
+            break
+    return x, r, jac, f
+
+
+def healthy_prior_round(
+    x: np.ndarray, free: np.ndarray, r: np.ndarray, jac: np.ndarray, f: float, chi2: float
+) -> bool:
+    """One round of the stepwise tests, in place on ``x`` and ``free``; True if any changed.
+
+    A free unit whose degree is not significant (Wald statistic x^2 / var(x) below the
+    chi-square bound, var from the Gauss-Newton covariance, which accounts for neighbours that
+    trade off against it) goes back to 0; a unit held at 0 is released when the objective's
+    slope says it is significant (score statistic).
+    """
+    sigma2 = f / max(r.size - np.count_nonzero(x), 1)
+    changed = False
+    idx = np.flatnonzero(free)
+    if idx.size:
+        h = jac[:, idx].T @ jac[:, idx]
+        variance = sigma2 * np.diag(np.linalg.pinv(h, hermitian=True))
+        wald = x[idx] ** 2 / np.maximum(variance, _TINY)
+        drop = idx[(x[idx] > 0) & (wald < chi2)]
+        if drop.size:
+            x[drop] = 0.0
+            free[drop] = False
+            changed = True
+    held = np.flatnonzero(~free)
+    slope = jac[:, held].T @ r
+    score = slope**2 / np.maximum(sigma2 * np.sum(jac[:, held] ** 2, axis=0), _TINY)
+    release = held[(slope < 0) & (score > chi2)]
+    if release.size:
+        free[release] = True
+        changed = True
+    return changed
+
+
+def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRecord]]:
+    """The refined estimate from ``start`` (the improved estimate) and its one record."""
+    opt = w.options
+    n = w.geometry.n_estimated
+    problem = PassFit.of(w)
+    x = np.clip(start.astype(float), 0.0, 1.0)
+    free = np.ones(n, dtype=bool)
+    x, r, jac, f = levenberg_marquardt(problem, x, free, "fit")
+    # The prior for healthy mortar: test, refit, until nothing changes.
+    for round_ in range(opt.healthy_prior_rounds):
+        if not healthy_prior_round(x, free, r, jac, f, opt.healthy_prior_chi2):
+            break
+        w.progress(
+            f"refined: prior round {round_ + 1}: {np.count_nonzero(~free)} units held healthy"
+        )
+        x, r, jac, f = levenberg_marquardt(problem, x, free, f"prior round {round_ + 1}")
+    record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(problem.history), x.copy())
+    w.progress(f"refined: objective {f:.4e} after {len(problem.history) - 1} iterations")
+    return x, [record]
