@@ -136,3 +136,61 @@ def test_bad_estimation_input_is_refused(rough_model, options):
         estimation_options(
             load_config(overrides={**SHORT_TRACK, "estimation": {"mutation_probability": 1.5}})
         )
+
+
+def test_packaged_model_yaml_is_config_model_yaml():
+    from pathlib import Path
+
+    from cmdea.config import default_config_path
+
+    repo_copy = Path(__file__).resolve().parents[1] / "config" / "model.yaml"
+    assert default_config_path().read_bytes() == repo_copy.read_bytes()
+
+
+def test_every_estimation_setting_has_its_entry_in_the_config():
+    """Each option of the estimators and of the GA is an entry with a unit and a source; the
+    estimators' own defaults are the configured values."""
+    import dataclasses
+
+    from cmdea.estimation import EstimationOptions
+    from cmdea.ga import GAOptions
+
+    section = load_config()["estimation"]
+    names = [f.name for cls in (GAOptions, EstimationOptions) for f in dataclasses.fields(cls)]
+    names.remove("ga")
+    assert sorted(section) == sorted(names)
+    for name in names:
+        assert {"value", "unit", "source"} <= set(section[name]), name
+    configured = estimation_options(load_config())
+    for f in dataclasses.fields(EstimationOptions):
+        if f.name != "ga":
+            assert getattr(configured, f.name) == f.default, f.name
+
+
+def test_new_settings_are_read_and_checked():
+    options = estimation_options(
+        load_config(overrides={"estimation": {"blend_alpha": 0.25, "refine_max_rejections": 5}})
+    )
+    assert options.ga.blend_alpha == 0.25 and options.refine_max_rejections == 5
+    for key, value in [
+        ("refine_damping_increase", 0.5),
+        ("refine_jacobian_step", 0.0),
+        ("refine_max_rejections", 0),
+        ("healthy_prior_rounds", 1.5),
+        ("blend_alpha", -1.0),
+    ]:
+        with pytest.raises(ConfigError, match=f"^estimation.{key}"):
+            estimation_options(load_config(overrides={"estimation": {key: value}}))
+
+
+def test_library_messages_name_the_data_not_a_flag(rough_model, options):
+    estimator = Estimator(rough_model, np.zeros(rough_model.n_samples), options=options)
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="^method: 'magic' is not one of improved, regular"):
+        estimator.run("magic", rng)
+    with pytest.raises(ValueError, match="^start: needs 10 degrees in"):
+        estimator.run("refined", rng, start=np.zeros(3))
+    with pytest.raises(ValueError, match="^start: needs 10 degrees in"):
+        estimator.run("refined", rng, start=np.full(10, 1.5))
+    with pytest.raises(ValueError, match="^start: only the refined method"):
+        estimator.run("improved", rng, start=np.zeros(10))

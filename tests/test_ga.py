@@ -246,3 +246,100 @@ def test_bad_inputs_raise() -> None:
         minimize_ga(bowl(CENTRE_2D), 2, rng, bounds=(1.0, 0.0))
     with pytest.raises(TypeError, match="rng"):
         minimize_ga(bowl(CENTRE_2D), 2, 0)  # type: ignore[arg-type]
+
+
+def test_without_rng_a_fixed_seed_gives_the_same_bits() -> None:
+    from cmdea.ga import DEFAULT_SEED
+
+    options = GAOptions(max_generations=20)
+    a = minimize_ga(bowl(CENTRE_2D), 2, options=options)
+    b = minimize_ga(bowl(CENTRE_2D), 2, None, options=options)
+    seeded = minimize_ga(bowl(CENTRE_2D), 2, np.random.default_rng(DEFAULT_SEED), options=options)
+    for run in (b, seeded):
+        np.testing.assert_array_equal(a.population, run.population)
+        np.testing.assert_array_equal(a.history_best, run.history_best)
+        assert a.fun == run.fun and a.nfev == run.nfev
+
+
+def test_scipy_style_callback_receives_an_optimize_result_and_stops_the_run() -> None:
+    seen: list[tuple[int, float, int]] = []
+
+    def callback(intermediate_result) -> None:
+        assert intermediate_result.x.shape == (2,)
+        assert intermediate_result.population.shape == (10, 2)
+        seen.append((intermediate_result.nit, intermediate_result.fun, intermediate_result.nfev))
+        if intermediate_result.nit == 7:
+            raise StopIteration
+
+    counter = CountingObjective(bowl(CENTRE_2D))
+    result = minimize_ga(
+        counter,
+        2,
+        np.random.default_rng(0),
+        options=GAOptions(max_generations=50, stall_generations=1000),
+        callback=callback,
+    )
+    assert [g for g, _, _ in seen] == list(range(8))
+    assert result.nit == 7 and result.status == 99 and not result.success
+    assert "StopIteration" in result.message
+    assert result.fun == seen[-1][1] and result.nfev == seen[-1][2] == sum(counter.batches)
+    assert result.history_best.shape == (8,)
+    # The generations before the stop are those of an unstopped run with the same seed.
+    full = minimize_ga(
+        bowl(CENTRE_2D), 2, np.random.default_rng(0),
+        options=GAOptions(max_generations=50, stall_generations=1000),
+    )
+    np.testing.assert_array_equal(result.history_best, full.history_best[:8])
+
+
+def test_positional_callback_can_stop_the_run_too() -> None:
+    def callback(generation: int, best_f: float, best_x: np.ndarray) -> None:
+        if generation == 0:
+            raise StopIteration
+
+    counter = CountingObjective(bowl(CENTRE_2D))
+    result = minimize_ga(counter, 2, np.random.default_rng(0), callback=callback)
+    assert result.nit == 0 and result.status == 99
+    assert counter.batches == [GAOptions().population_size]
+
+
+def test_blend_alpha_widens_the_children_interval() -> None:
+    from cmdea.ga import blx_alpha_crossover
+
+    a = np.full((2000, 1), 0.4)
+    b = np.full((2000, 1), 0.6)
+    lower, upper = np.zeros(1), np.ones(1)
+    narrow = blx_alpha_crossover(a, b, 0.0, 1.0, lower, upper, np.random.default_rng(0))
+    wide = blx_alpha_crossover(a, b, 0.5, 1.0, lower, upper, np.random.default_rng(0))
+    assert narrow.min() >= 0.4 and narrow.max() <= 0.6
+    # alpha = 0.5: drawn uniformly from [0.3, 0.7], half of the children outside [0.4, 0.6].
+    outside = np.mean((wide < 0.4) | (wide > 0.6))
+    assert 0.45 < outside < 0.55 and wide.min() >= 0.3 and wide.max() <= 0.7
+    uncrossed = blx_alpha_crossover(a, b, 0.5, 0.0, lower, upper, np.random.default_rng(0))
+    np.testing.assert_array_equal(uncrossed[0::2], a)
+    np.testing.assert_array_equal(uncrossed[1::2], b)
+
+
+def test_blend_alpha_changes_the_run() -> None:
+    runs = [
+        minimize_ga(bowl(CENTRE_2D), 2, np.random.default_rng(3),
+                    options=GAOptions(max_generations=10, blend_alpha=alpha))
+        for alpha in (0.0, 0.5)
+    ]
+    assert not np.array_equal(runs[0].population, runs[1].population)
+
+
+def test_tournament_mutation_and_elitism_operators() -> None:
+    from cmdea.ga import elite_indices, gaussian_mutation, tournament_selection
+
+    fitness = np.array([3.0, 1.0, 2.0, 1.0])
+    parents = tournament_selection(fitness, 1000, np.random.default_rng(0))
+    # The worst individual wins only against itself: a quarter of its draws, squared.
+    assert 0.03 < np.mean(parents == 0) < 0.1
+    np.testing.assert_array_equal(elite_indices(fitness, 2), [1, 3])
+    x = np.full((50, 3), 0.5)
+    lower, upper = np.zeros(3), np.ones(3)
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(gaussian_mutation(x, 0.0, 0.1, lower, upper, rng), x)
+    moved = gaussian_mutation(x, 1.0, 10.0, lower, upper, rng)
+    assert np.all((moved >= 0) & (moved <= 1)) and np.any(moved == 0) and np.any(moved == 1)
