@@ -1,7 +1,9 @@
 """The estimators' settings and what they return.
 
-Every setting has its value and its source in the ``estimation`` section of config/model.yaml;
-the defaults here are the same values, for use without a configuration.
+Every setting has its value and its source in the ``estimation`` section of config/model.yaml
+(the GA's settings too). The defaults of :class:`EstimationOptions` are the configured values
+(a test checks it), for use without a configuration; :class:`cmdea.ga.GAOptions` keeps the
+paper's Table 3 defaults, which the configuration refines (stall rule, mutation narrowing).
 """
 
 from __future__ import annotations
