@@ -158,6 +158,46 @@ integration:
     source: "time step = 1 / (sampling_rate * substeps_per_sample)"
   psi: {value: 0.5, unit: "-", source: "Zhai, Int. J. Numer. Meth. Eng. 39 (1996)"}
   phi: {value: 0.5, unit: "-", source: "Zhai 1996"}
+  max_steps:
+    value: 1000000
+    unit: "-"
+    source: >-
+      a pass needing more time steps is refused before anything is allocated: the per-step
+      arrays (wheel positions, profile under the wheels, recorded signals) take about 150 B a
+      step and a member, and one pass about 30 s a million steps on one core; the paper's
+      104 m pass at 250 km/h needs 1.1e4 steps, the short test track at 1 km/h 3.9e5
+  min_speed_kmh:
+    value: 1.0
+    unit: km/h
+    source: >-
+      lowest train speed accepted: the free-vibration checks run at 1 km/h (a car almost at
+      rest); below it a pass needs millions of steps (see max_steps)
+  max_speed_kmh:
+    value: 500.0
+    unit: km/h
+    source: >-
+      highest train speed accepted: above the paper's 360 km/h and the 350 km/h of high-speed
+      service, beyond which the constant-speed car without aerodynamic loads is not a model
+  max_steps:
+    value: 1000000
+    unit: "-"
+    source: >-
+      a pass needing more time steps is refused before anything is allocated: the per-step
+      arrays (wheel positions, profile under the wheels, recorded signals) take about 150 B a
+      step and a member, and one pass about 30 s a million steps on one core; the paper's
+      104 m pass at 250 km/h needs 1.1e4 steps, the short test track at 1 km/h 3.9e5
+  min_speed_kmh:
+    value: 1.0
+    unit: km/h
+    source: >-
+      lowest train speed accepted: the free-vibration checks run at 1 km/h (a car almost at
+      rest); below it a pass needs millions of steps (see max_steps)
+  max_speed_kmh:
+    value: 500.0
+    unit: km/h
+    source: >-
+      highest train speed accepted: above the paper's 360 km/h and the 350 km/h of high-speed
+      service, beyond which the constant-speed car without aerodynamic loads is not a model
 
 irregularity:
   sample_spacing: {value: 0.05, unit: m, source: "grid of the generated profile (cubic spline between)"}

@@ -163,7 +163,12 @@ def model_parameters(config: dict) -> ModelParameters:
         substeps_per_sample=pos("integration", "substeps_per_sample", integer=True),
         psi=float(v["integration"]["psi"]),
         phi=float(v["integration"]["phi"]),
+        max_steps=pos("integration", "max_steps", integer=True),
+        min_speed_kmh=pos("integration", "min_speed_kmh"),
+        max_speed_kmh=pos("integration", "max_speed_kmh"),
     )
+    if ip.min_speed_kmh >= ip.max_speed_kmh:
+        raise ConfigError("integration.min_speed_kmh: must be below integration.max_speed_kmh")
     modes = v["rail"]["modes"]
     if modes == "auto":
         rail_modes = None

@@ -16,11 +16,103 @@ contiguous memory. No allocation happens inside the time-step loop.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-N_VEHICLE = 10
+from cmdea.vehicle import FIRST_WHEELSET_DOF, N_DOF, N_WHEELSETS
+
+N_VEHICLE = N_DOF  # numba freezes module-level integers as constants
+W0 = FIRST_WHEELSET_DOF
+N_WHEELS = N_WHEELSETS
+
+
+class KernelData(NamedTuple):
+    """What the force evaluation needs of a built model (arrays C-contiguous, SI units).
+
+    Rail pads and CA mortar points carry either one uniform value (``uniform_pads`` /
+    ``uniform_ca``: the fast path, where the pad and mortar forces are formed in modal space)
+    or one value each (``*_each``: the general path, projected to every pad and point).
+    """
+
+    wheel_x: np.ndarray  # (steps, 4) position of each wheel at each time step, m
+    irregularity: np.ndarray  # (steps, 4) rail profile under each wheel, m
+    vehicle_mass: np.ndarray  # (10,)
+    vehicle_k: np.ndarray  # (10, 10)
+    vehicle_c: np.ndarray  # (10, 10)
+    vehicle_gravity: np.ndarray  # (10,)
+    rail_omega2: np.ndarray  # (rail modes,)
+    rail_scale: float  # sqrt(2 / (m_r L)), the rail mode amplitude
+    rail_wavenumber: float  # pi / L
+    pad_rail_shapes: np.ndarray  # (pads, rail modes)
+    pad_rail_shapes_t: np.ndarray  # (rail modes, pads)
+    uniform_pads: bool
+    pad_stiffness: float  # N/m, every pad (fast path)
+    pad_damping: float  # N s/m
+    pad_stiffness_each: np.ndarray  # (pads,) N/m (general path)
+    pad_damping_each: np.ndarray  # (pads,) N s/m
+    pad_slab: np.ndarray  # (pads,) slab under each pad
+    pad_slab_shapes: np.ndarray  # (pads, slab modes) the own slab's modes at the pad
+    slab_omega2: np.ndarray  # (slab modes,)
+    n_slab_modes: int
+    ca_slab: np.ndarray  # (CA points,) slab over each mortar point
+    ca_slab_shapes: np.ndarray  # (CA points, slab modes)
+    uniform_ca: bool
+    ca_stiffness: float  # N/m of one point (fast path)
+    ca_damping: float  # N s/m of one point
+    ca_stiffness_each: np.ndarray  # (CA points,) N/m (general path)
+    ca_damping_each: np.ndarray  # (CA points,) N s/m
+    support_omega2: np.ndarray  # (support modes,)
+    support_damping: np.ndarray  # (support modes,) modal damping, 1/s
+    support_shapes: np.ndarray  # (CA points, support modes)
+    support_shapes_t: np.ndarray  # (support modes, CA points)
+    hertz_g: float  # m/N^(2/3)
+
+
+class KernelWork(NamedTuple):
+    """Scratch arrays of the force evaluation for one batch size (no allocation per step).
+
+    The ``*_v`` arrays serve the general (per-pad, per-point) path only and are empty on the
+    uniform one.
+    """
+
+    sin_table: np.ndarray  # (4, rail modes) rail mode shapes at the wheels
+    rail: np.ndarray  # (rail modes, batch)
+    pad: np.ndarray  # (pads, batch)
+    support: np.ndarray  # (support modes, batch)
+    ca: np.ndarray  # (CA points, batch)
+    slab_pad: np.ndarray  # (slab DOFs, batch)
+    slab_ca: np.ndarray  # (slab DOFs, batch)
+    rail_v: np.ndarray  # (rail modes, batch) or empty
+    pad_v: np.ndarray  # (pads, batch) or empty
+    support_v: np.ndarray  # (support modes, batch) or empty
+    ca_v: np.ndarray  # (CA points, batch) or empty
+
+
+def make_work(data: KernelData, n_slab_dofs: int, n_batch: int) -> KernelWork:
+    """Scratch arrays for ``n_batch`` members (zeros)."""
+    n_rail = data.rail_omega2.size
+    n_pads = data.pad_rail_shapes.shape[0]
+    n_support = data.support_omega2.size
+    n_ca = data.support_shapes.shape[0]
+
+    def general(n, needed):
+        return np.zeros((n if needed else 0, n_batch))
+
+    return KernelWork(
+        np.zeros((N_WHEELS, n_rail)),
+        np.zeros((n_rail, n_batch)),
+        np.zeros((n_pads, n_batch)),
+        np.zeros((n_support, n_batch)),
+        np.zeros((n_ca, n_batch)),
+        np.zeros((n_slab_dofs, n_batch)),
+        np.zeros((n_slab_dofs, n_batch)),
+        general(n_rail, not data.uniform_pads),
+        general(n_pads, not data.uniform_pads),
+        general(n_support, not data.uniform_ca),
+        general(n_ca, not data.uniform_ca),
+    )
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -33,30 +125,113 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def accelerations(
-    X, V, A, contact, step, keep,
-    wheel_x, irregularity,
-    vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t, pad_k, pad_c,
-    pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
-    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
-    support_shapes, support_shapes_t, hertz_g,
-    sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
-):  # pragma: no cover - compiled
+def _matmul(a, b, out):  # pragma: no cover - compiled
+    """out = a @ b without allocation; a single column goes to BLAS gemv, not gemm."""
+    if b.shape[1] == 1:
+        np.dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
+    else:
+        np.dot(a, b, out)
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work):  # pragma: no cover
+    """Rail pads with a stiffness and damping of their own: the rail's displacement and
+    velocity projected to every pad, the force F_i = k_i dz_i + c_i dv_i formed there."""
+    n_rail, n_batch = q_rail.shape
+    nm = data.n_slab_modes
+    for k in range(n_rail):
+        for b in range(n_batch):
+            work.rail[k, b] = q_rail[k, b]
+            work.rail_v[k, b] = v_rail[k, b]
+    _matmul(data.pad_rail_shapes, work.rail, work.pad)
+    _matmul(data.pad_rail_shapes, work.rail_v, work.pad_v)
+    for i in range(data.pad_slab.shape[0]):
+        s0 = data.pad_slab[i] * nm
+        k_i = data.pad_stiffness_each[i]
+        c_i = data.pad_damping_each[i]
+        for b in range(n_batch):
+            dz = work.pad[i, b]
+            dv = work.pad_v[i, b]
+            for m in range(nm):
+                dz -= data.pad_slab_shapes[i, m] * q_slab[s0 + m, b]
+                dv -= data.pad_slab_shapes[i, m] * v_slab[s0 + m, b]
+            f = k_i * dz + c_i * dv
+            work.pad[i, b] = f
+            for m in range(nm):
+                a_slab[s0 + m, b] += data.pad_slab_shapes[i, m] * f
+    _matmul(data.pad_rail_shapes_t, work.pad, work.rail)
+    for k in range(n_rail):
+        for b in range(n_batch):
+            a_rail[k, b] -= work.rail[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):  # pragma: no cover
+    """CA mortar points with a stiffness and damping of their own (general path):
+    F_c = (1 - d) [k_c dz_c + c_c dv_c], dz = w_slab - w_support at the point."""
+    n_support, n_batch = q_sup.shape
+    nm = data.n_slab_modes
+    for k in range(n_support):
+        for b in range(n_batch):
+            work.support[k, b] = q_sup[k, b]
+            work.support_v[k, b] = v_sup[k, b]
+    _matmul(data.support_shapes, work.support, work.ca)
+    _matmul(data.support_shapes, work.support_v, work.ca_v)
+    for c in range(data.ca_slab.shape[0]):
+        s0 = data.ca_slab[c] * nm
+        k_c = data.ca_stiffness_each[c]
+        c_c = data.ca_damping_each[c]
+        for b in range(n_batch):
+            dz = -work.ca[c, b]
+            dv = -work.ca_v[c, b]
+            for m in range(nm):
+                dz += data.ca_slab_shapes[c, m] * q_slab[s0 + m, b]
+                dv += data.ca_slab_shapes[c, m] * v_slab[s0 + m, b]
+            f = keep[c, b] * (k_c * dz + c_c * dv)
+            work.ca[c, b] = f
+            for m in range(nm):
+                a_slab[s0 + m, b] -= f * data.ca_slab_shapes[c, m]
+    _matmul(data.support_shapes_t, work.ca, work.support)
+    for k in range(n_support):
+        for b in range(n_batch):
+            a_sup[k, b] += work.support[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover - compiled
     """Fill A and contact from X, V at time step ``step``.
 
     Layout: DOF-major, batch-minor. X, V, A are (n_dof x batch), contact (4 x batch), keep
     (CA points x batch). The four large couplings (rail modes <-> pads, support modes <-> mortar
-    points) are matrix products over the whole batch (BLAS); the work arrays are scratch:
-    work_rail (rail modes x batch), work_pad (pads x batch), work_support (support modes x
-    batch), work_ca (CA points x batch), slab_pad and slab_ca (slab modes x batch).
+    points) are matrix products over the whole batch (BLAS); ``work`` is scratch
+    (:class:`KernelWork`), ``data`` the model (:class:`KernelData`).
     """
     n_batch = X.shape[1]
-    n_rail = rail_omega2.shape[0]
-    n_support = support_omega2.shape[0]
-    n_pads = pad_rail_shapes.shape[0]
-    n_ca = support_shapes.shape[0]
+    n_rail = data.rail_omega2.shape[0]
+    n_support = data.support_omega2.shape[0]
+    n_pads = data.pad_rail_shapes.shape[0]
+    n_ca = data.support_shapes.shape[0]
+    n_slab_modes = data.n_slab_modes
     n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
+    pad_k = data.pad_stiffness
+    pad_c = data.pad_damping
+    ca_k = data.ca_stiffness
+    ca_c = data.ca_damping
+    sin_table = work.sin_table
+    work_rail = work.rail
+    work_pad = work.pad
+    work_support = work.support
+    work_ca = work.ca
+    slab_pad = work.slab_pad
+    slab_ca = work.slab_ca
+    vehicle_mass = data.vehicle_mass
+    vehicle_k = data.vehicle_k
+    vehicle_c = data.vehicle_c
+    vehicle_gravity = data.vehicle_gravity
+    pad_slab = data.pad_slab
+    pad_slab_shapes = data.pad_slab_shapes
+    ca_slab = data.ca_slab
+    ca_slab_shapes = data.ca_slab_shapes
     i_rail = N_VEHICLE
     i_slab = N_VEHICLE + n_rail
     i_support = i_slab + n_slabs_modes
@@ -71,25 +246,25 @@ def accelerations(
     a_sup = A[i_support:]
 
     # Rail mode shapes at the four wheels: sin(k theta) by the Chebyshev recurrence.
-    for j in range(4):
-        theta = rail_wavenumber * wheel_x[step, j]
+    for j in range(N_WHEELS):
+        theta = data.rail_wavenumber * data.wheel_x[step, j]
         two_cos = 2.0 * math.cos(theta)
         s_prev = 0.0
         s_curr = math.sin(theta)
         for k in range(n_rail):
-            sin_table[j, k] = rail_scale * s_curr
+            sin_table[j, k] = data.rail_scale * s_curr
             s_next = two_cos * s_curr - s_prev
             s_prev = s_curr
             s_curr = s_next
 
     # Hertz contact, loss of contact allowed.
-    for j in range(4):
+    for j in range(N_WHEELS):
         for b in range(n_batch):
             w_rail = 0.0
             for k in range(n_rail):
                 w_rail += sin_table[j, k] * q_rail[k, b]
-            dz = X[6 + j, b] - w_rail - irregularity[step, j]
-            contact[j, b] = (dz / hertz_g) ** 1.5 if dz > 0.0 else 0.0
+            dz = X[W0 + j, b] - w_rail - data.irregularity[step, j]
+            contact[j, b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
 
     # Vehicle: gravity, suspension, two wheel loads per wheelset.
     for i in range(N_VEHICLE):
@@ -97,66 +272,73 @@ def accelerations(
             f = vehicle_gravity[i]
             for m in range(N_VEHICLE):
                 f -= vehicle_k[i, m] * X[m, b] + vehicle_c[i, m] * V[m, b]
-            if i >= 6:
-                f -= 2.0 * contact[i - 6, b]
+            if i >= W0:
+                f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
 
     # Free modal terms, and the wheel loads on the rail.
     for k in range(n_rail):
-        w2 = rail_omega2[k]
+        w2 = data.rail_omega2[k]
         for b in range(n_batch):
             f = -w2 * q_rail[k, b]
-            for j in range(4):
+            for j in range(N_WHEELS):
                 f += contact[j, b] * sin_table[j, k]
             a_rail[k, b] = f
             work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
     for q in range(n_slabs_modes):
-        w2 = slab_omega2[q % n_slab_modes]
+        w2 = data.slab_omega2[q % n_slab_modes]
         for b in range(n_batch):
             a_slab[q, b] = -w2 * q_slab[q, b]
             slab_pad[q, b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
             slab_ca[q, b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     for k in range(n_support):
-        w2 = support_omega2[k]
-        dk = support_damping[k]
+        w2 = data.support_omega2[k]
+        dk = data.support_damping[k]
         for b in range(n_batch):
             a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
             work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
 
-    # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab).
-    _matmul(pad_rail_shapes, work_rail, work_pad)
-    # The slab side of each pad; short loops over the slab modes go innermost for a single
-    # member, the batch innermost otherwise (contiguous either way).
-    if n_batch == 1:
-        for i in range(n_pads):
-            s0 = pad_slab[i] * n_slab_modes
-            f = work_pad[i, 0]
-            for m in range(n_slab_modes):
-                f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, 0]
-            work_pad[i, 0] = f
-            for m in range(n_slab_modes):
-                a_slab[s0 + m, 0] += pad_slab_shapes[i, m] * f
+    # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab). Uniform pads
+    # form k q + c v in modal space (one product); pads of their own need the general path.
+    if not data.uniform_pads:
+        _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work)
     else:
-        for i in range(n_pads):
-            s0 = pad_slab[i] * n_slab_modes
-            row = work_pad[i]
-            for m in range(n_slab_modes):
-                phi = pad_slab_shapes[i, m]
-                zs = slab_pad[s0 + m]
-                for b in range(n_batch):
-                    row[b] -= phi * zs[b]
-            for m in range(n_slab_modes):
-                phi = pad_slab_shapes[i, m]
-                acc = a_slab[s0 + m]
-                for b in range(n_batch):
-                    acc[b] += phi * row[b]
-    _matmul(pad_rail_shapes_t, work_pad, work_rail)
-    for k in range(n_rail):
-        for b in range(n_batch):
-            a_rail[k, b] -= work_rail[k, b]
+        _matmul(data.pad_rail_shapes, work_rail, work_pad)
+        # The slab side of each pad; short loops over the slab modes go innermost for a single
+        # member, the batch innermost otherwise (contiguous either way).
+        if n_batch == 1:
+            for i in range(n_pads):
+                s0 = pad_slab[i] * n_slab_modes
+                f = work_pad[i, 0]
+                for m in range(n_slab_modes):
+                    f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, 0]
+                work_pad[i, 0] = f
+                for m in range(n_slab_modes):
+                    a_slab[s0 + m, 0] += pad_slab_shapes[i, m] * f
+        else:
+            for i in range(n_pads):
+                s0 = pad_slab[i] * n_slab_modes
+                row = work_pad[i]
+                for m in range(n_slab_modes):
+                    phi = pad_slab_shapes[i, m]
+                    zs = slab_pad[s0 + m]
+                    for b in range(n_batch):
+                        row[b] -= phi * zs[b]
+                for m in range(n_slab_modes):
+                    phi = pad_slab_shapes[i, m]
+                    acc = a_slab[s0 + m]
+                    for b in range(n_batch):
+                        acc[b] += phi * row[b]
+        _matmul(data.pad_rail_shapes_t, work_pad, work_rail)
+        for k in range(n_rail):
+            for b in range(n_batch):
+                a_rail[k, b] -= work_rail[k, b]
 
     # CA mortar: compression force (1 - d) [k (w_slab - w_support) + c (...)] per point.
-    _matmul(support_shapes, work_support, work_ca)
+    if not data.uniform_ca:
+        _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work)
+        return
+    _matmul(data.support_shapes, work_support, work_ca)
     if n_batch == 1:
         for c in range(n_ca):
             s0 = ca_slab[c] * n_slab_modes
@@ -186,7 +368,7 @@ def accelerations(
                 acc = a_slab[s0 + m]
                 for b in range(n_batch):
                     acc[b] -= phi * row[b]
-    _matmul(support_shapes_t, work_ca, work_support)
+    _matmul(data.support_shapes_t, work_ca, work_support)
     for k in range(n_support):
         for b in range(n_batch):
             a_sup[k, b] += work_support[k, b]
@@ -195,14 +377,7 @@ def accelerations(
 @njit(cache=True, fastmath=True, nogil=True)
 def zhai_run(
     X, V, A, A_prev, contact, first_step, step0, n_steps, h, psi, phi,
-    record_every, out_wheel_acc, out_contact, out_vehicle, keep,
-    wheel_x, irregularity,
-    vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-    rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t, pad_k, pad_c,
-    pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
-    ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
-    support_shapes, support_shapes_t, hertz_g,
-    sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
+    record_every, out_wheel_acc, out_contact, out_vehicle, keep, data, work,
 ):  # pragma: no cover - compiled
     """Advance the batch state (X, V, A, A_prev; n_dof x batch) by n_steps from step0.
 
@@ -231,19 +406,11 @@ def zhai_run(
                 A_prev[i, b] = ai
         first_step = False
         step = step0 + n + 1
-        accelerations(
-            X, V, A, contact, step, keep, wheel_x, irregularity,
-            vehicle_mass, vehicle_k, vehicle_c, vehicle_gravity,
-            rail_omega2, rail_scale, rail_wavenumber, pad_rail_shapes, pad_rail_shapes_t,
-            pad_k, pad_c, pad_slab, pad_slab_shapes, slab_omega2, n_slab_modes,
-            ca_slab, ca_slab_shapes, ca_k, ca_c, support_omega2, support_damping,
-            support_shapes, support_shapes_t, hertz_g,
-            sin_table, work_rail, work_pad, work_support, work_ca, slab_pad, slab_ca,
-        )
+        accelerations(X, V, A, contact, step, keep, data, work)
         if step % record_every == 0:
             for b in range(n_batch):
-                out_wheel_acc[r, b] = A[6, b]
-                for j in range(4):
+                out_wheel_acc[r, b] = A[W0, b]
+                for j in range(N_WHEELS):
                     out_contact[r, b, j] = contact[j, b]
                 for i in range(N_VEHICLE):
                     out_vehicle[r, b, i] = X[i, b]

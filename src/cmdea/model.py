@@ -7,6 +7,7 @@ then simulates any batch of CA mortar damage vectors, from static equilibrium or
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -15,8 +16,9 @@ from scipy.interpolate import CubicSpline
 from scipy.linalg import eigh
 
 from cmdea import contact, integration, track, vehicle
-from cmdea.track import TrackGeometry, TrackParameters
-from cmdea.vehicle import VehicleParameters
+from cmdea.integration import KernelData, KernelWork
+from cmdea.track import TrackGeometry, TrackParameters, TrackScatter
+from cmdea.vehicle import FIRST_WHEELSET_DOF, N_WHEELSETS, VehicleParameters
 
 N_VEHICLE = vehicle.N_DOF
 
@@ -27,6 +29,9 @@ class IntegrationParameters:
     substeps_per_sample: int = 1
     psi: float = 0.5
     phi: float = 0.5
+    max_steps: int = 1_000_000  # a pass needing more time steps is refused
+    min_speed_kmh: float = 1.0  # speeds outside this range are refused
+    max_speed_kmh: float = 500.0
 
     @property
     def time_step(self) -> float:
@@ -192,8 +197,129 @@ def _dof_major(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=float).T)
 
 
+@dataclass(frozen=True)
+class DofLayout:
+    """Where each part of the model sits in the state vector: the vehicle (vehicle.py order),
+    then the rail modes, the modes of each slab in turn, and the support-layer modes."""
+
+    n_rail: int
+    n_slabs: int
+    n_slab_modes: int
+    n_support: int
+
+    @property
+    def i_rail(self) -> int:
+        return N_VEHICLE
+
+    @property
+    def i_slab(self) -> int:
+        return N_VEHICLE + self.n_rail
+
+    @property
+    def i_support(self) -> int:
+        return self.i_slab + self.n_slabs * self.n_slab_modes
+
+    @property
+    def n_dof(self) -> int:
+        return self.i_support + self.n_support
+
+    @property
+    def rail(self) -> slice:
+        return slice(self.i_rail, self.i_slab)
+
+    def slab(self, s: int) -> slice:
+        """The modes of slab s (0-based)."""
+        start = self.i_slab + s * self.n_slab_modes
+        return slice(start, start + self.n_slab_modes)
+
+    @property
+    def support(self) -> slice:
+        return slice(self.i_support, self.n_dof)
+
+
+def rail_modes(
+    n_rail: int, pad_x: np.ndarray, length: float, tp: TrackParameters
+) -> tuple[np.ndarray, np.ndarray]:
+    """(omega^2 of the rail modes, their shapes at the pads (pads x modes))."""
+    if n_rail < 1:
+        raise ModelError(f"rail.modes: {n_rail} must be >= 1")
+    omega2 = track.simply_supported_omega2(
+        n_rail, length, tp.rail_youngs_modulus * tp.rail_second_moment, tp.rail_mass_per_length
+    )
+    shapes = np.ascontiguousarray(
+        track.rail_mode_shapes(pad_x, n_rail, length, tp.rail_mass_per_length)
+    )
+    return omega2, shapes
+
+
+def _pad_gram(shapes: np.ndarray, value) -> np.ndarray:
+    """sum over pads of value_i y_i y_i^T; a uniform value keeps the product's rounding."""
+    if np.ndim(value) == 0:
+        return value * (shapes.T @ shapes)
+    return (shapes.T * value) @ shapes
+
+
+@dataclass(frozen=True)
+class RailSubsystem:
+    """The rail on its pads (slab held) with the four wheels on linearised contact: the part
+    of the model whose top modes set the stability limit, as a function of the rail modes."""
+
+    pad_x: np.ndarray
+    pad_k: float | np.ndarray  # N/m, one value or one per pad
+    pad_c: float | np.ndarray
+    wheel_x: np.ndarray  # (4,) wheel positions, m
+    track: TrackParameters
+    length: float
+    contact_stiffness: float  # N/m, Hertz tangent at the linearisation load
+    wheelset_mass: float
+    h: float
+
+    def stability_ratio(self, n_rail: int) -> float:
+        """Stability ratio (see CoupledModel.stability) with ``n_rail`` rail modes."""
+        omega2, shapes = rail_modes(n_rail, self.pad_x, self.length, self.track)
+        kh = self.contact_stiffness
+        y_w = track.rail_mode_shapes(
+            self.wheel_x, n_rail, self.length, self.track.rail_mass_per_length
+        )
+        n = n_rail + N_WHEELSETS
+        # Rail modes first, then the four wheelsets (tracks rows scaled in _stability).
+        k = np.zeros((n, n))
+        c = np.zeros((n, n))
+        m = np.ones(n)
+        k[:n_rail, :n_rail] = np.diag(omega2) + _pad_gram(shapes, self.pad_k) + kh * y_w.T @ y_w
+        c[:n_rail, :n_rail] = _pad_gram(shapes, self.pad_c)
+        k[n_rail:, n_rail:] = np.eye(N_WHEELSETS) * 2 * kh
+        k[:n_rail, n_rail:] = -kh * y_w.T
+        k[n_rail:, :n_rail] = -2 * kh * y_w
+        m[n_rail:] = self.wheelset_mass
+        return _stability(m, k, c, self.h, vehicle_dofs=np.arange(n_rail, n))[1]
+
+
+def max_stable_rail_modes(subsystem: RailSubsystem, margin: float) -> int:
+    """The most rail modes whose stability ratio stays below ``margin`` (bisection)."""
+    ratio = subsystem.stability_ratio
+    lo, hi = 1, 8
+    while ratio(hi) < margin:
+        lo, hi = hi, hi * 2
+        if hi > 4096:
+            break
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ratio(mid) < margin:
+            lo = mid
+        else:
+            hi = mid
+    if ratio(lo) >= margin:
+        raise ModelError("integration.sampling_rate: no rail mode count is stable")
+    return lo
+
+
 class CoupledModel:
-    """Vehicle (10 DOF) on one rail of a slab track, at constant speed over a rail profile."""
+    """Vehicle (10 DOF) on one rail of a slab track, at constant speed over a rail profile.
+
+    ``scatter`` (optional) gives each rail pad and each CA mortar unit its own stiffness and
+    damping, as factors on the nominal values; None, or factors all 1, is the uniform track.
+    """
 
     def __init__(
         self,
@@ -201,20 +327,44 @@ class CoupledModel:
         speed_kmh: float,
         irregularity_x: np.ndarray | None = None,
         irregularity_z: np.ndarray | None = None,
+        scatter: TrackScatter | None = None,
     ):
-        if not (np.isfinite(speed_kmh) and speed_kmh > 0):
-            raise ModelError(f"speed: {speed_kmh} km/h must be > 0")
         self.params = params
+        self.geometry = params.geometry
+        self.h = params.integration.time_step
+        self.record_every = params.integration.substeps_per_sample
+        self._passage(speed_kmh)
+        self._profile(irregularity_x, irregularity_z)
+        self._vehicle()
+        self._discretise_track()
+        self._apply_scatter(scatter or TrackScatter())
+        self._choose_rail_modes()
+        self.n_dof = self.layout.n_dof
+        self.i_rail, self.i_slab, self.i_support = (
+            self.layout.i_rail, self.layout.i_slab, self.layout.i_support
+        )
+        self._data = self._kernel_data()
+        self.omega_max, self.stability_ratio = self.stability()
+        if not self.stability_ratio < self.STABILITY_MARGIN:
+            raise ModelError(
+                f"integration.sampling_rate: h*omega_max = "
+                f"{self.h * self.omega_max:.3f} is unstable "
+                f"(ratio {self.stability_ratio:.3f} >= {self.STABILITY_MARGIN})"
+            )
+
+    # ------------------------------------------------------------------ construction
+    def _passage(self, speed_kmh: float) -> None:
+        """The front wheel runs from its start to the end of the estimated units + margin;
+        the pass is refused before anything is allocated if it is out of range."""
+        p, geo, ip = self.params, self.params.geometry, self.params.integration
+        if not (np.isfinite(speed_kmh) and ip.min_speed_kmh <= speed_kmh <= ip.max_speed_kmh):
+            raise ModelError(
+                f"speed: {speed_kmh} km/h is outside {ip.min_speed_kmh:g}-{ip.max_speed_kmh:g} "
+                "km/h (integration.min_speed_kmh, integration.max_speed_kmh)"
+            )
         self.speed_kmh = float(speed_kmh)
         self.speed = self.speed_kmh / 3.6
-        p, tp, geo = params, params.track, params.geometry
-        self.geometry = geo
-        self.h = p.integration.time_step
-        self.record_every = p.integration.substeps_per_sample
-        vp = p.vehicle
-
-        # Passage: the front wheel runs from start to the end of the estimated units + margin.
-        self.wheel_lags = vp.wheel_lags()
+        self.wheel_lags = p.vehicle.wheel_lags()
         self.front_start = p.rear_wheel_start + self.wheel_lags[-1]
         self.front_end = geo.estimated_end + p.end_margin
         if self.front_end > geo.length:
@@ -224,23 +374,26 @@ class CoupledModel:
                 "geometry.known_slabs_before: the estimated units must start ahead of the front "
                 f"wheel's start at {self.front_start:.3f} m"
             )
-        n_samples = (
-            int(
-                np.floor(
-                    (self.front_end - self.front_start) / (self.speed / p.integration.sampling_rate)
-                )
+        sample_travel = self.speed / ip.sampling_rate
+        n_samples = int(np.floor((self.front_end - self.front_start) / sample_travel)) + 1
+        n_steps = (n_samples - 1) * self.record_every
+        if n_steps > ip.max_steps:
+            raise ModelError(
+                f"integration.max_steps: a pass of {self.front_end - self.front_start:.2f} m at "
+                f"{speed_kmh:g} km/h needs {n_steps} time steps, more than {ip.max_steps}"
             )
-            + 1
-        )
         self.n_samples = n_samples
-        self.n_steps = (n_samples - 1) * self.record_every
+        self.n_steps = n_steps
         steps = np.arange(self.n_steps + 2)  # one spare for safety at the end
         front = self.front_start + self.speed * self.h * steps
         self.wheel_x = np.ascontiguousarray(front[:, None] - self.wheel_lags[None, :])
+        self.time_s = np.arange(n_samples) / ip.sampling_rate
+        self.position_m = self.front_start + self.speed * self.time_s
 
-        # Rail profile under each wheel at its own position (cubic spline of the sample).
+    def _profile(self, irregularity_x, irregularity_z) -> None:
+        """Rail profile under each wheel at its own position (cubic spline of the sample)."""
         if irregularity_x is None:
-            irregularity_x = np.array([0.0, geo.length])
+            irregularity_x = np.array([0.0, self.geometry.length])
             irregularity_z = np.zeros(2)
         self.irregularity_x = np.asarray(irregularity_x, dtype=float)
         self.irregularity_z = np.asarray(irregularity_z, dtype=float)
@@ -253,12 +406,14 @@ class CoupledModel:
                 f"({self.wheel_x.min():.2f}-{self.wheel_x.max():.2f} m)"
             )
         if np.all(self.irregularity_z == 0):
+            self._spline = None
             self.wheel_irregularity = np.zeros_like(self.wheel_x)
         else:
-            spline = CubicSpline(self.irregularity_x, self.irregularity_z)
-            self.wheel_irregularity = np.ascontiguousarray(spline(self.wheel_x))
+            self._spline = CubicSpline(self.irregularity_x, self.irregularity_z)
+            self.wheel_irregularity = np.ascontiguousarray(self._spline(self.wheel_x))
 
-        # Vehicle.
+    def _vehicle(self) -> None:
+        vp, p = self.params.vehicle, self.params
         self.vehicle_mass = vehicle.mass_vector(vp)
         self.vehicle_k = vehicle.stiffness_matrix(vp)
         self.vehicle_c = vehicle.damping_matrix(vp)
@@ -266,7 +421,9 @@ class CoupledModel:
         self.hertz_g = contact.hertz_coefficient(vp.wheel_radius, p.tread)
         self.static_wheel_load = vp.static_wheel_load(p.gravity)
 
-        # Track discretisation.
+    def _discretise_track(self) -> None:
+        """Pads, mortar quadrature points, slab and support-layer modes (all but the rail)."""
+        tp, geo = self.params.track, self.geometry
         L = geo.length
         self.pad_x = (np.arange(round(L / tp.pad_spacing)) + 0.5) * tp.pad_spacing
         self.pad_slab = np.minimum((self.pad_x // tp.slab_length).astype(np.int64), geo.slabs - 1)
@@ -275,10 +432,11 @@ class CoupledModel:
         self.ca_x = (np.arange(geo.n_units * n_q) + 0.5) * ca_dx
         self.ca_unit = np.arange(geo.n_units * n_q) // n_q
         self.ca_slab = (self.ca_unit // geo.units_per_slab).astype(np.int64)
-        self.ca_k = tp.ca_stiffness_per_length * ca_dx
+        self.ca_k = tp.ca_stiffness_per_length * ca_dx  # one point, N/m
         self.ca_c = tp.ca_damping_per_length * ca_dx
 
         self.n_slab_modes = 2 + tp.slab_bending_modes
+
         def slab_shapes(x, slab):  # mode shapes of each point's own slab, at the point
             return np.ascontiguousarray(track.free_free_mode_shapes(
                 x - slab * tp.slab_length, tp.slab_bending_modes, tp.slab_length, tp.slab_mass
@@ -292,7 +450,13 @@ class CoupledModel:
             tp.slab_youngs_modulus * tp.slab_second_moment,
             tp.slab_mass,
         )
+        self._support_layer()
+        self._healthy_keep = np.ones(self.ca_x.size)
+        self.rail_scale = np.sqrt(2.0 / (tp.rail_mass_per_length * L))
+        self.rail_wavenumber = np.pi / L
 
+    def _support_layer(self) -> None:
+        tp, L = self.params.track, self.geometry.length
         n_support = max(1, int(round(L / tp.support_mode_half_wavelength)))
         rho_b = tp.support_mass_per_length
         self.support_omega2 = (
@@ -309,83 +473,109 @@ class CoupledModel:
             track.rail_mode_shapes(self.ca_x, n_support, L, rho_b)
         )
         self.support_shapes_t = np.ascontiguousarray(self.ca_support_shapes.T)
-
         self.n_support = n_support
-        self._healthy_keep = np.ones(self.ca_x.size)
-        self.rail_scale = np.sqrt(2.0 / (tp.rail_mass_per_length * L))
-        self.rail_wavenumber = np.pi / L
-        if p.rail_modes is None:
-            self.n_rail = self.max_stable_rail_modes()
+
+    def _apply_scatter(self, scatter: TrackScatter) -> None:
+        """Per-pad and per-point values where the scatter gives them, else the uniform ones.
+
+        ``pad_k``/``pad_c`` and ``ca_k``/``ca_c`` stay floats on a uniform track (the kernel's
+        modal fast path, bit for bit the model without scatter), else arrays.
+        """
+        tp = self.params.track
+        n_pads, n_units = self.pad_x.size, self.geometry.n_units
+        try:
+            fk, fc = (scatter.factors(f"pad_{q}", n_pads) for q in ("stiffness", "damping"))
+            gk, gc = (scatter.factors(f"ca_{q}", n_units) for q in ("stiffness", "damping"))
+        except ValueError as exc:
+            raise ModelError(str(exc)) from None
+        self.scatter = scatter
+        self.uniform_pads = fk is None and fc is None
+        self.uniform_ca = gk is None and gc is None
+        self.pad_k, self.pad_c = tp.pad_stiffness, tp.pad_damping
+        if not self.uniform_pads:
+            ones = np.ones(n_pads)
+            self.pad_k = tp.pad_stiffness * (ones if fk is None else fk)
+            self.pad_c = tp.pad_damping * (ones if fc is None else fc)
+        if not self.uniform_ca:
+            ones = np.ones(n_units)
+            self.ca_k = self.ca_k * (ones if gk is None else gk)[self.ca_unit]
+            self.ca_c = self.ca_c * (ones if gc is None else gc)[self.ca_unit]
+
+    def _rail_subsystem(self) -> RailSubsystem:
+        kh = contact.hertz_tangent_stiffness(
+            self.DYNAMIC_LOAD_FACTOR * self.static_wheel_load, self.hertz_g
+        )
+        return RailSubsystem(
+            self.pad_x, self.pad_k, self.pad_c, self.wheel_x[0], self.params.track,
+            self.geometry.length, kh, self.params.vehicle.wheelset_mass, self.h,
+        )
+
+    def _choose_rail_modes(self) -> None:
+        """The configured rail mode count (refused if unstable), or the most that are stable."""
+        requested = self.params.rail_modes
+        if requested is None:
+            n_rail = self.max_stable_rail_modes()
         else:
-            self._set_rail_modes(int(p.rail_modes))
+            n_rail = int(requested)
+            self._set_rail_modes(n_rail)
             omega, ratio = self.stability()
             if not ratio < self.STABILITY_MARGIN:
                 allowed = self.max_stable_rail_modes()
                 raise ModelError(
-                    f"rail.modes: {p.rail_modes} modes give h*omega_max = {self.h * omega:.3f}, "
+                    f"rail.modes: {requested} modes give h*omega_max = {self.h * omega:.3f}, "
                     f"beyond the stability limit of the explicit method (ratio {ratio:.3f} >= "
                     f"{self.STABILITY_MARGIN}); "
                     f"at most {allowed} are stable with h = {self.h:g} s"
                 )
-        self._set_rail_modes(self.n_rail)
-        self.omega_max, self.stability_ratio = self.stability()
-        if not self.stability_ratio < self.STABILITY_MARGIN:
-            raise ModelError(
-                f"integration.sampling_rate: h*omega_max = "
-                f"{self.h * self.omega_max:.3f} is unstable "
-                f"(ratio {self.stability_ratio:.3f} >= {self.STABILITY_MARGIN})"
-            )
+        self._set_rail_modes(n_rail)
 
-        self.n_dof = N_VEHICLE + self.n_rail + geo.slabs * self.n_slab_modes + n_support
-        self.i_rail = N_VEHICLE
-        self.i_slab = N_VEHICLE + self.n_rail
-        self.i_support = self.i_slab + geo.slabs * self.n_slab_modes
-        self.time_s = np.arange(n_samples) / p.integration.sampling_rate
-        self.position_m = self.front_start + self.speed * self.time_s
-
-    # ----------------------------------------------------------------------------- modes
     def _set_rail_modes(self, n_rail: int) -> None:
-        if n_rail < 1:
-            raise ModelError(f"rail.modes: {n_rail} must be >= 1")
-        tp = self.params.track
         self.n_rail = n_rail
-        self.rail_omega2 = track.simply_supported_omega2(
-            n_rail,
-            self.geometry.length,
-            tp.rail_youngs_modulus * tp.rail_second_moment,
-            tp.rail_mass_per_length,
-        )
-        self.pad_rail_shapes = np.ascontiguousarray(
-            track.rail_mode_shapes(
-                self.pad_x, n_rail, self.geometry.length, tp.rail_mass_per_length
-            )
+        self.rail_omega2, self.pad_rail_shapes = rail_modes(
+            n_rail, self.pad_x, self.geometry.length, self.params.track
         )
         self.pad_rail_shapes_t = np.ascontiguousarray(self.pad_rail_shapes.T)
+        self.layout = DofLayout(n_rail, self.geometry.slabs, self.n_slab_modes, self.n_support)
 
-    def _rail_subsystem_stability_ratio(self, n_rail: int, load_factor: float) -> float:
-        """Stability ratio of rail + pads (slab held) + the wheels on linearised contact."""
-        self._set_rail_modes(n_rail)
-        tp = self.params.track
-        kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
-        y_w = track.rail_mode_shapes(
-            self.wheel_x[0], n_rail, self.geometry.length, tp.rail_mass_per_length
+    def _kernel_data(self) -> KernelData:
+        """The compiled kernel's view of the model (the one place it is assembled)."""
+        uniform_pads, uniform_ca = self.uniform_pads, self.uniform_ca
+        return KernelData(
+            wheel_x=self.wheel_x,
+            irregularity=self.wheel_irregularity,
+            vehicle_mass=self.vehicle_mass,
+            vehicle_k=self.vehicle_k,
+            vehicle_c=self.vehicle_c,
+            vehicle_gravity=self.vehicle_gravity,
+            rail_omega2=self.rail_omega2,
+            rail_scale=float(self.rail_scale),
+            rail_wavenumber=float(self.rail_wavenumber),
+            pad_rail_shapes=self.pad_rail_shapes,
+            pad_rail_shapes_t=self.pad_rail_shapes_t,
+            uniform_pads=uniform_pads,
+            pad_stiffness=float(self.pad_k) if uniform_pads else 0.0,
+            pad_damping=float(self.pad_c) if uniform_pads else 0.0,
+            pad_stiffness_each=np.zeros(0) if uniform_pads else self.pad_k,
+            pad_damping_each=np.zeros(0) if uniform_pads else self.pad_c,
+            pad_slab=self.pad_slab,
+            pad_slab_shapes=self.pad_slab_shapes,
+            slab_omega2=self.slab_omega2,
+            n_slab_modes=self.n_slab_modes,
+            ca_slab=self.ca_slab,
+            ca_slab_shapes=self.ca_slab_shapes,
+            uniform_ca=uniform_ca,
+            ca_stiffness=float(self.ca_k) if uniform_ca else 0.0,
+            ca_damping=float(self.ca_c) if uniform_ca else 0.0,
+            ca_stiffness_each=np.zeros(0) if uniform_ca else self.ca_k,
+            ca_damping_each=np.zeros(0) if uniform_ca else self.ca_c,
+            support_omega2=self.support_omega2,
+            support_damping=self.support_damping,
+            support_shapes=self.ca_support_shapes,
+            support_shapes_t=self.support_shapes_t,
+            hertz_g=float(self.hertz_g),
         )
-        n = n_rail + 4
-        # Rail modes first, then the four wheelsets (tracks rows scaled in _stability).
-        k = np.zeros((n, n))
-        c = np.zeros((n, n))
-        m = np.ones(n)
-        pad_gram = self.pad_rail_shapes.T @ self.pad_rail_shapes
-        k[:n_rail, :n_rail] = (
-            np.diag(self.rail_omega2) + tp.pad_stiffness * pad_gram + kh * y_w.T @ y_w
-        )
-        c[:n_rail, :n_rail] = tp.pad_damping * pad_gram
-        k[n_rail:, n_rail:] = np.eye(4) * 2 * kh
-        k[:n_rail, n_rail:] = -kh * y_w.T
-        k[n_rail:, :n_rail] = -2 * kh * y_w
-        m[n_rail:] = self.params.vehicle.wheelset_mass
-        return _stability(m, k, c, self.h, vehicle_dofs=np.arange(n_rail, n))[1]
 
+    # ----------------------------------------------------------------------------- modes
     # Dynamic wheel loads reach a few times the static load; the contact is linearised at
     # DYNAMIC_LOAD_FACTOR times the static load so that the stability margin covers them.
     DYNAMIC_LOAD_FACTOR = 3.0
@@ -395,62 +585,44 @@ class CoupledModel:
     STABILITY_MARGIN = 0.9
 
     def max_stable_rail_modes(self) -> int:
-        """The most rail modes for which h * omega_max < 2 (bisection on the rail subsystem)."""
-        limit = self.STABILITY_MARGIN  # stability ratio, see stability()
-        lo, hi = 1, 8
-        while self._rail_subsystem_stability_ratio(hi, self.DYNAMIC_LOAD_FACTOR) < limit:
-            lo, hi = hi, hi * 2
-            if hi > 4096:
-                break
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if self._rail_subsystem_stability_ratio(mid, self.DYNAMIC_LOAD_FACTOR) < limit:
-                lo = mid
-            else:
-                hi = mid
-        if self._rail_subsystem_stability_ratio(lo, self.DYNAMIC_LOAD_FACTOR) >= limit:
-            raise ModelError("integration.sampling_rate: no rail mode count is stable")
-        self._set_rail_modes(lo)
-        return lo
+        """The most rail modes for which the stability ratio stays below STABILITY_MARGIN
+        (bisection on the rail subsystem; the model is not changed)."""
+        return max_stable_rail_modes(self._rail_subsystem(), self.STABILITY_MARGIN)
 
     # ----------------------------------------------------------------------- matrices
     def track_operators(self) -> tuple[np.ndarray, np.ndarray]:
         """P (pads x n_dof): pad compression; Q (CA points x n_dof): mortar compression."""
-        n_dof = N_VEHICLE + self.n_rail + self.geometry.slabs * self.n_slab_modes + self.n_support
-        i_slab = N_VEHICLE + self.n_rail
-        i_support = i_slab + self.geometry.slabs * self.n_slab_modes
-        nm = self.n_slab_modes
-        P = np.zeros((self.pad_x.size, n_dof))
-        P[:, N_VEHICLE:i_slab] = self.pad_rail_shapes
+        lay = self.layout
+        P = np.zeros((self.pad_x.size, lay.n_dof))
+        P[:, lay.rail] = self.pad_rail_shapes
         for i, s in enumerate(self.pad_slab):
-            P[i, i_slab + s * nm : i_slab + (s + 1) * nm] = -self.pad_slab_shapes[i]
-        Q = np.zeros((self.ca_x.size, n_dof))
+            P[i, lay.slab(s)] = -self.pad_slab_shapes[i]
+        Q = np.zeros((self.ca_x.size, lay.n_dof))
         for c, s in enumerate(self.ca_slab):
-            Q[c, i_slab + s * nm : i_slab + (s + 1) * nm] = self.ca_slab_shapes[c]
-        Q[:, i_support:] = -self.ca_support_shapes
+            Q[c, lay.slab(s)] = self.ca_slab_shapes[c]
+        Q[:, lay.support] = -self.ca_support_shapes
         return P, Q
 
     def linear_matrices(self, damage: np.ndarray | None = None):
         """Mass diagonal, stiffness and damping of the model without the contact (dense)."""
         keep = self._keep(damage)[0]
         P, Q = self.track_operators()
-        n_dof = P.shape[1]
-        tp = self.params.track
+        lay = self.layout
+        n_dof = lay.n_dof
         mass = np.ones(n_dof)
         mass[:N_VEHICLE] = self.vehicle_mass
         K = np.zeros((n_dof, n_dof))
         C = np.zeros((n_dof, n_dof))
         K[:N_VEHICLE, :N_VEHICLE] = self.vehicle_k
         C[:N_VEHICLE, :N_VEHICLE] = self.vehicle_c
-        i_slab = N_VEHICLE + self.n_rail
-        i_support = i_slab + self.geometry.slabs * self.n_slab_modes
         diag = np.concatenate(
             [self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs), self.support_omega2]
         )
         K[N_VEHICLE:, N_VEHICLE:] += np.diag(diag)
-        C[i_support:, i_support:] += np.diag(self.support_damping)
-        K += tp.pad_stiffness * P.T @ P + (Q.T * (keep * self.ca_k)) @ Q
-        C += tp.pad_damping * P.T @ P + (Q.T * (keep * self.ca_c)) @ Q
+        C[lay.support, lay.support] += np.diag(self.support_damping)
+        # (P^T * k) @ P is sum_i k_i p_i p_i^T; for one k it is k P^T P with the same rounding.
+        K += (P.T * self.pad_k) @ P + (Q.T * (keep * self.ca_k)) @ Q
+        C += (P.T * self.pad_c) @ P + (Q.T * (keep * self.ca_c)) @ Q
         return mass, K, C
 
     def stability(self, damage: np.ndarray | None = None) -> tuple[float, float]:
@@ -464,23 +636,30 @@ class CoupledModel:
         kc, _ = self._contact_tangent(self.DYNAMIC_LOAD_FACTOR)
         return _stability(mass, K + kc, C, self.h)
 
-    def _contact_tangent(self, load_factor: float = 1.0, step: int = 0):
-        """Tangent stiffness of the four contacts (n_dof x n_dof) at a uniform load."""
+    def _contact_operators(self, step: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(b, g, Y_w): compression dz_j = b_j . X - z0_j of each contact (4 x n_dof), the
+        generalised force of a unit contact force (n_dof x 4), the rail modes at the wheels."""
+        lay = self.layout
         tp = self.params.track
-        n_dof = N_VEHICLE + self.n_rail + self.geometry.slabs * self.n_slab_modes + self.n_support
-        kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
         yw = track.rail_mode_shapes(
             self.wheel_x[step], self.n_rail, self.geometry.length, tp.rail_mass_per_length
         )
-        K = np.zeros((n_dof, n_dof))
-        for j in range(4):
-            b = np.zeros(n_dof)  # d(compression)/dX
-            b[6 + j] = 1.0
-            b[N_VEHICLE : N_VEHICLE + self.n_rail] = -yw[j]
-            g = np.zeros(n_dof)  # d(force)/d(compression): -2 on the wheelset, +Y on the rail
-            g[6 + j] = 2.0
-            g[N_VEHICLE : N_VEHICLE + self.n_rail] = -yw[j]
-            K += kh * np.outer(g, b)
+        b = np.zeros((N_WHEELSETS, lay.n_dof))
+        g = np.zeros((lay.n_dof, N_WHEELSETS))
+        for j in range(N_WHEELSETS):
+            b[j, FIRST_WHEELSET_DOF + j] = 1.0
+            b[j, lay.rail] = -yw[j]
+            g[FIRST_WHEELSET_DOF + j, j] = -2.0  # two wheels per wheelset, one rail modelled
+            g[lay.rail, j] = yw[j]
+        return b, g, yw
+
+    def _contact_tangent(self, load_factor: float = 1.0, step: int = 0):
+        """Tangent stiffness of the four contacts (n_dof x n_dof) at a uniform load."""
+        kh = contact.hertz_tangent_stiffness(load_factor * self.static_wheel_load, self.hertz_g)
+        b, g, yw = self._contact_operators(step)
+        K = np.zeros((self.layout.n_dof, self.layout.n_dof))
+        for j in range(N_WHEELSETS):
+            K += kh * np.outer(-g[:, j], b[j])
         return K, yw
 
     # ----------------------------------------------------------------------- damage
@@ -522,18 +701,10 @@ class CoupledModel:
         from scipy.linalg import lu_factor, lu_solve
 
         _, K, _ = self.linear_matrices(unit_damage)
-        kt, yw = self._contact_tangent(1.0)
         kh = contact.hertz_tangent_stiffness(self.static_wheel_load, self.hertz_g)
         fg = np.zeros(self.n_dof)
         fg[:N_VEHICLE] = self.vehicle_gravity
-        rail = slice(N_VEHICLE, N_VEHICLE + self.n_rail)
-        b = np.zeros((4, self.n_dof))  # compression dz_j = b_j . X - z0_j
-        g = np.zeros((self.n_dof, 4))  # generalised force of a unit contact force p_j
-        for j in range(4):
-            b[j, 6 + j] = 1.0
-            b[j, rail] = -yw[j]
-            g[6 + j, j] = -2.0
-            g[rail, j] = yw[j]
+        b, g, _ = self._contact_operators(0)  # compression b X - z0, force g p
         z0 = self.wheel_irregularity[0]
         # K X = fg + g p  with p = k_H dz + q   =>   (K - k_H g b) X = fg - k_H g z0 + g q
         lu = lu_factor(K - kh * g @ b)
@@ -541,13 +712,13 @@ class CoupledModel:
         x_q = lu_solve(lu, g)
         dz_g = b @ x_g - z0
         D = b @ x_q
-        q = np.zeros(4)
+        q = np.zeros(N_WHEELSETS)
         for _ in range(100):
             dz = dz_g + D @ q
             p = contact.hertz_force(dz, self.hertz_g)
             r = p - kh * dz - q
             dp = np.where(dz > 0, 1.5 * np.sqrt(np.maximum(dz, 0)) / self.hertz_g**1.5, 0.0)
-            J = (dp - kh)[:, None] * D - np.eye(4)
+            J = (dp - kh)[:, None] * D - np.eye(N_WHEELSETS)
             step = np.linalg.solve(J, -r)
             q = q + step
             if np.max(np.abs(step)) <= 1e-12 * self.static_wheel_load:
@@ -557,62 +728,19 @@ class CoupledModel:
         return x_g + x_q @ q
 
     # ----------------------------------------------------------------------- dynamics
-    def _kernel_args(self):
-        tp = self.params.track
-        return (
-            self.wheel_x,
-            self.wheel_irregularity,
-            self.vehicle_mass,
-            self.vehicle_k,
-            self.vehicle_c,
-            self.vehicle_gravity,
-            self.rail_omega2,
-            self.rail_scale,
-            self.rail_wavenumber,
-            self.pad_rail_shapes,
-            self.pad_rail_shapes_t,
-            tp.pad_stiffness,
-            tp.pad_damping,
-            self.pad_slab,
-            self.pad_slab_shapes,
-            self.slab_omega2,
-            self.n_slab_modes,
-            self.ca_slab,
-            self.ca_slab_shapes,
-            self.ca_k,
-            self.ca_c,
-            self.support_omega2,
-            self.support_damping,
-            self.ca_support_shapes,
-            self.support_shapes_t,
-            self.hertz_g,
-        )
-
-    def _work(self, n_batch: int):
-        return (
-            np.zeros((4, self.n_rail)),
-            np.zeros((self.n_rail, n_batch)),
-            np.zeros((self.pad_x.size, n_batch)),
-            np.zeros((self.n_support, n_batch)),
-            np.zeros((self.ca_x.size, n_batch)),
-            np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
-            np.zeros((self.geometry.slabs * self.n_slab_modes, n_batch)),
+    def _work(self, n_batch: int) -> KernelWork:
+        return integration.make_work(
+            self._data, self.geometry.slabs * self.n_slab_modes, n_batch
         )
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
         X, V = _dof_major(state.X), _dof_major(state.V)
         A = np.zeros_like(X)
-        contact_t = np.zeros((4, state.batch_size))
+        contact_t = np.zeros((N_WHEELSETS, state.batch_size))
         integration.accelerations(
-            X,
-            V,
-            A,
-            contact_t,
-            state.step,
-            _dof_major(keep),
-            *self._kernel_args(),
-            *self._work(state.batch_size),
+            X, V, A, contact_t, state.step, _dof_major(keep), self._data,
+            self._work(state.batch_size),
         )
         state.A[:] = A.T
         state.contact[:] = contact_t.T
@@ -629,16 +757,34 @@ class CoupledModel:
         if keep.shape[0] != n_batch:
             keep = np.repeat(keep, n_batch, axis=0)
         integration.accelerations(
-            X2,
-            V2,
-            A,
-            np.zeros((4, n_batch)),
-            step,
-            _dof_major(keep),
-            *self._kernel_args(),
-            *self._work(n_batch),
+            X2, V2, A, np.zeros((N_WHEELSETS, n_batch)), step, _dof_major(keep), self._data,
+            self._work(n_batch),
         )
         return A.T.copy()
+
+    def equations_of_motion(
+        self, damage: np.ndarray | None = None
+    ) -> Callable[[float, np.ndarray], np.ndarray]:
+        """y' = f(t, y) with y = (X, V), at any time t of the pass, for one damage vector.
+
+        For reference solvers such as scipy.integrate.solve_ivp: the same force evaluation as
+        the integrator, the wheels at their positions at t, the profile from the same spline.
+        """
+        n = self.n_dof
+        keep = _dof_major(self._keep(damage)[:1])
+        work = self._work(1)
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            x_w = (self.front_start + self.speed * t - self.wheel_lags)[None, :]
+            z_w = self._spline(x_w) if self._spline is not None else np.zeros_like(x_w)
+            data = self._data._replace(wheel_x=x_w, irregularity=z_w)
+            X = y[:n].reshape(n, 1).copy()
+            V = y[n:].reshape(n, 1).copy()
+            A = np.zeros((n, 1))
+            integration.accelerations(X, V, A, np.zeros((N_WHEELSETS, 1)), 0, keep, data, work)
+            return np.concatenate([y[n:], A[:, 0]])
+
+        return rhs
 
     def simulate(
         self,
@@ -655,7 +801,32 @@ class CoupledModel:
         """
         keep = self._keep(damage)
         from_static = state is None
-        if from_static:
+        state, keep = self._start(damage, state, keep)
+        first_sample = state.step // self.record_every
+        remaining = self.n_samples - 1 - first_sample
+        if n_samples is None:
+            n_samples = remaining
+        if n_samples < 0 or n_samples > remaining:
+            raise ModelError(f"n_samples: {n_samples} is outside 0..{remaining}")
+        initial = (
+            state.A[:, FIRST_WHEELSET_DOF].copy(),
+            state.contact.copy(),
+            state.X[:, :N_VEHICLE].copy(),
+        )
+        acc, force, vehicle_x = self._run(state, keep, n_samples)
+        samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)
+        if from_static:  # the starting sample too: the signal covers the whole pass
+            samples = np.concatenate([[first_sample], samples])
+            acc = np.concatenate([initial[0][:, None], acc], axis=1)
+            force = np.concatenate([initial[1][:, None, :], force], axis=1)
+            vehicle_x = np.concatenate([initial[2][:, None, :], vehicle_x], axis=1)
+        return SimulationResult(
+            self.time_s[samples], self.position_m[samples], acc, force, state, vehicle_x
+        )
+
+    def _start(self, damage, state: SimulationState | None, keep: np.ndarray):
+        """The starting state (static equilibrium or a copy of ``state``) and its keep."""
+        if state is None:
             state = self.static_state(damage)
         else:
             state = state.copy()
@@ -666,42 +837,22 @@ class CoupledModel:
                     raise ModelError("damage: the batch size differs from the state's")
         if state.step % self.record_every:
             raise ModelError("state: a state must sit on an output sample")
-        first_sample = state.step // self.record_every
-        remaining = self.n_samples - 1 - first_sample
-        if n_samples is None:
-            n_samples = remaining
-        if n_samples < 0 or n_samples > remaining:
-            raise ModelError(f"n_samples: {n_samples} is outside 0..{remaining}")
+        return state, keep
+
+    def _run(self, state: SimulationState, keep: np.ndarray, n_samples: int):
+        """Advance ``state`` (in place) by n_samples; (wheel acc, contact, vehicle) recorded."""
         n_batch = keep.shape[0]
         acc = np.zeros((n_samples, n_batch))
-        force = np.zeros((n_samples, n_batch, 4))
+        force = np.zeros((n_samples, n_batch, N_WHEELSETS))
         vehicle_x = np.zeros((n_samples, n_batch, N_VEHICLE))
-        initial_acc = state.A[:, 6].copy()
-        initial_force = state.contact.copy()
-        initial_vehicle = state.X[:, :N_VEHICLE].copy()
         n_steps = n_samples * self.record_every
         ip = self.params.integration
         X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
         contact_t = _dof_major(state.contact)
         first = integration.zhai_run(
-            X,
-            V,
-            A,
-            A_prev,
-            contact_t,
-            state.first_step,
-            state.step,
-            n_steps,
-            self.h,
-            ip.psi,
-            ip.phi,
-            self.record_every,
-            acc,
-            force,
-            vehicle_x,
-            _dof_major(keep),
-            *self._kernel_args(),
-            *self._work(n_batch),
+            X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps,
+            self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
+            _dof_major(keep), self._data, self._work(n_batch),
         )
         state.X, state.V, state.A, state.A_prev = (
             X.T.copy(),
@@ -710,17 +861,6 @@ class CoupledModel:
             A_prev.T.copy(),
         )
         state.contact = contact_t.T.copy()
-        acc = acc.T
-        force = force.transpose(1, 0, 2)
-        vehicle_x = vehicle_x.transpose(1, 0, 2)
         state.step += n_steps
         state.first_step = bool(first) and n_steps == 0
-        samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)
-        if from_static:
-            samples = np.concatenate([[first_sample], samples])
-            acc = np.concatenate([initial_acc[:, None], acc], axis=1)
-            force = np.concatenate([initial_force[:, None, :], force], axis=1)
-            vehicle_x = np.concatenate([initial_vehicle[:, None, :], vehicle_x], axis=1)
-        return SimulationResult(
-            self.time_s[samples], self.position_m[samples], acc, force, state, vehicle_x
-        )
+        return acc.T, force.transpose(1, 0, 2), vehicle_x.transpose(1, 0, 2)

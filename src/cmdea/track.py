@@ -109,6 +109,34 @@ class TrackGeometry:
         return (self.slabs - self.known_slabs_after) * self.slab_length
 
 
+@dataclass(frozen=True)
+class TrackScatter:
+    """Track scatter: multiplicative factors on the nominal values of the parameters.
+
+    One factor per rail pad (``pad_*``, pads in order along the track) and one per CA mortar
+    unit (``ca_*``, units in model order; a unit's factor acts on all its quadrature points).
+    None means 1 everywhere. The mortar factors multiply the healthy value, the damage (1 - d)
+    acts on top of them.
+    """
+
+    pad_stiffness: np.ndarray | None = None  # (pads,)
+    pad_damping: np.ndarray | None = None  # (pads,)
+    ca_stiffness: np.ndarray | None = None  # (units,)
+    ca_damping: np.ndarray | None = None  # (units,)
+
+    def factors(self, name: str, size: int) -> np.ndarray | None:
+        """The named factors checked against their count; None when absent or all ones."""
+        value = getattr(self, name)
+        if value is None:
+            return None
+        f = np.asarray(value, dtype=float)
+        if f.shape != (size,):
+            raise ValueError(f"scatter.{name}: {f.size} factors given, the model has {size}")
+        if not np.all(np.isfinite(f)) or (f.min() <= 0 if "stiffness" in name else f.min() < 0):
+            bound = "> 0" if "stiffness" in name else ">= 0"
+            raise ValueError(f"scatter.{name}: every factor must be finite and {bound}")
+        return None if np.all(f == 1.0) else f
+
 
 def rail_mode_shapes(
     x: np.ndarray, n_modes: int, length: float, mass_per_length: float

@@ -18,7 +18,9 @@ import numpy as np
 
 N_DOF = 10
 N_WHEELSETS = 4
-WHEEL_DOFS = np.arange(6, 10)
+FIRST_WHEELSET_DOF = 6  # the front wheelset, whose acceleration is the measured signal
+WHEEL_DOFS = np.arange(FIRST_WHEELSET_DOF, FIRST_WHEELSET_DOF + N_WHEELSETS)
+PITCH_DOFS = (1, 3, 5)
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,8 @@ def _suspension_matrix(p: VehicleParameters, primary: float, secondary: float) -
         elements.append((secondary, b))
         for k, e in enumerate((lt, -lt)):
             b = np.zeros(N_DOF)
-            b[2 + 2 * bogie], b[3 + 2 * bogie], b[6 + 2 * bogie + k] = 1.0, e, -1.0
+            b[2 + 2 * bogie], b[3 + 2 * bogie] = 1.0, e
+            b[FIRST_WHEELSET_DOF + 2 * bogie + k] = -1.0
             elements.append((primary, b))
     for value, b in elements:
         matrix += value * np.outer(b, b)
@@ -110,7 +113,7 @@ def gravity_forces(p: VehicleParameters, gravity: float) -> np.ndarray:
     """Gravity part of p_v in Eq. 4 (N; zero for the pitch DOFs)."""
     m = mass_vector(p)
     forces = m * gravity
-    forces[[1, 3, 5]] = 0.0
+    forces[list(PITCH_DOFS)] = 0.0
     return forces
 
 
