@@ -356,11 +356,21 @@ def cmd_estimate(args) -> None:
 
 def cmd_bench(args) -> None:
     import json
+    from pathlib import Path
 
-    from cmdea.bench import run_bench
+    import yaml
 
+    from cmdea_bench import run_bench
+
+    damage = args.damage
+    workflow_config = Path("config/config.yaml")  # the paper's case lives in the workflow config
+    if damage is None and not args.no_estimation and workflow_config.is_file():
+        with open(workflow_config) as fh:
+            damage = (yaml.safe_load(fh) or {}).get("damage")
     report = run_bench(
-        quick=args.quick, include_estimation=not args.no_estimation, progress=_progress(args.quiet)
+        quick=args.quick,
+        damage=None if args.no_estimation else damage,
+        progress=_progress(args.quiet),
     )
     json.dump(report, sys.stdout, indent=2)
     sys.stdout.write("\n")
@@ -424,6 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="speed and memory figures as JSON")
     p.add_argument("--quick", action="store_true", help="short track, for a smoke run")
     p.add_argument("--no-estimation", action="store_true", help="forward model only")
+    p.add_argument("--damage", help="case the estimators are timed on (unit:degree,...; default "
+                   "the damage of config/config.yaml when run from the repository)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_bench)
     return parser

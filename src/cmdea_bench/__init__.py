@@ -2,6 +2,10 @@
 
 All timings are on one core (BLAS limited to one thread) and after compilation unless said
 otherwise; comparisons are ratios measured side by side in the same run.
+
+A package of its own beside ``cmdea``: it measures the model through its public API only
+(what a user's script could do), and it is installed with ``cmdea`` so that ``cmdea bench``
+works from an installed package, not only from a clone.
 """
 
 from __future__ import annotations
@@ -17,9 +21,25 @@ from collections.abc import Callable
 
 import numpy as np
 
-PAPER_IMPROVED_S = 15 * 3600.0  # paper Table 4, MATLAB on a 4 GHz processor
-PAPER_REGULAR_S = 150 * 3600.0
-PAPER_DAMAGE = "11:0.2,31:0.4,51:0.6,71:0.8,91:1"
+from cmdea.vehicle import FIRST_WHEELSET_DOF
+
+# Every target and reference figure of the report, with its unit and where it comes from.
+TARGETS: dict[str, dict] = {
+    "full_pass": {"value": 0.15, "unit": "s", "source": "project target, one core"},
+    "batch_per_vector": {"value": 0.1, "unit": "s", "source": "project target, one core"},
+    "memory": {"value": 500.0, "unit": "MB", "source": "project target"},
+    "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
+    "improved": {"value": 60.0, "unit": "s", "source": "project target, one core"},
+    "regular": {"value": 300.0, "unit": "s", "source": "project target, one core"},
+    "paper_improved": {
+        "value": 15 * 3600.0, "unit": "s", "source": "paper Table 4, MATLAB on a 4 GHz processor"
+    },
+    "paper_regular": {"value": 150 * 3600.0, "unit": "s", "source": "paper Table 4"},
+}
+
+
+def _target(name: str) -> float:
+    return TARGETS[name]["value"]
 
 
 def _best_of(fn: Callable[[], object], repeat: int) -> float:
@@ -52,37 +72,19 @@ def _rk45_comparison(model, duration_s: float, progress) -> dict:
     """
     from scipy.integrate import solve_ivp
 
-    from cmdea import integration
-
     n_samples = int(round(duration_s * model.params.integration.sampling_rate))
     state = model.static_state()
     n = model.n_dof
-    args = list(model._kernel_args())
-    work = model._work(1)
-    keep = np.ones((model.ca_x.size, 1))
-    spline = None
-    if np.any(model.irregularity_z != 0):
-        from scipy.interpolate import CubicSpline
-
-        spline = CubicSpline(model.irregularity_x, model.irregularity_z)
-    lags = model.wheel_lags
-
-    def rhs(t, y):
-        x_w = (model.front_start + model.speed * t - lags)[None, :]
-        z_w = spline(x_w) if spline is not None else np.zeros_like(x_w)
-        args[0], args[1] = x_w, z_w
-        X = y[:n].reshape(n, 1).copy()
-        V = y[n:].reshape(n, 1).copy()
-        A = np.zeros((n, 1))
-        integration.accelerations(X, V, A, np.zeros((4, 1)), 0, keep, *args, *work)
-        return np.concatenate([y[n:], A[:, 0]])
+    rhs = model.equations_of_motion()
 
     y0 = np.concatenate([state.X[0], state.V[0]])
     t_eval = model.time_s[1 : n_samples + 1]
     T = float(t_eval[-1])
 
     def wheel_acc(sol):
-        return np.array([rhs(t, sol.y[:, i])[n + 6] for i, t in enumerate(sol.t)])
+        return np.array(
+            [rhs(t, sol.y[:, i])[n + FIRST_WHEELSET_DOF] for i, t in enumerate(sol.t)]
+        )
 
     progress("bench: reference solution (DOP853, rtol 1e-10)")
     ref = solve_ivp(rhs, (0.0, T), y0, method="DOP853", rtol=1e-10, atol=1e-14, t_eval=t_eval)
@@ -127,8 +129,8 @@ def _rk45_comparison(model, duration_s: float, progress) -> dict:
     return result
 
 
-def _estimation_run(method: str, progress) -> dict:
-    """Simulate the paper's case and time `cmdea estimate` in a fresh process."""
+def _estimation_run(method: str, damage: str, progress) -> dict:
+    """Simulate the case ``damage`` and time `cmdea estimate` in a fresh process."""
     with tempfile.TemporaryDirectory() as tmp:
         measured = os.path.join(tmp, "measured.h5")
         out = os.path.join(tmp, "estimate.h5")
@@ -139,13 +141,13 @@ def _estimation_run(method: str, progress) -> dict:
                 "cmdea.cli",
                 "simulate",
                 "--damage",
-                PAPER_DAMAGE,
+                damage,
                 "-o",
                 measured,
             ],
             check=True,
         )
-        progress(f"bench: cmdea estimate --method {method} (paper's case, seed 0)")
+        progress(f"bench: cmdea estimate --method {method} ({damage}, seed 0)")
         t0 = time.perf_counter()
         subprocess.run(
             [
@@ -177,25 +179,8 @@ def _estimation_run(method: str, progress) -> dict:
             }
 
 
-def run_bench(
-    quick: bool = False,
-    include_estimation: bool = True,
-    progress: Callable[[str], None] = lambda m: None,
-) -> dict:
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(1)
-    report: dict = {
-        "machine": {"cores": os.cpu_count(), "blas_threads": 1, "python": sys.version.split()[0]}
-    }
-    overrides = (
-        {"geometry": {"slabs": 6, "known_slabs_before": 4, "known_slabs_after": 1}}
-        if quick
-        else None
-    )
-    t0 = time.perf_counter()
-    model = _model(overrides)
-    report["model_build_s"] = time.perf_counter() - t0
+def _forward_report(model, progress) -> dict:
+    """One pass, a population of ten, static equilibrium and memory, on one model."""
     damage = np.zeros((1, model.geometry.n_units))
     t0 = time.perf_counter()
     model.simulate(damage)
@@ -213,7 +198,7 @@ def run_bench(
     model.simulate(damage)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    report["forward"] = {
+    forward = {
         "track_length_m": model.geometry.length,
         "speed_kmh": model.speed_kmh,
         "rail_modes": model.n_rail,
@@ -223,24 +208,57 @@ def run_bench(
         "first_call_s_including_compile_or_cache_load": first,
         "full_pass_s": single,
         "static_equilibrium_s": static,
-        "full_pass_target_s": 0.15,
+        "full_pass_target_s": _target("full_pass"),
         "batch_of_10_s_per_vector": batch_t / 10,
         "batch_note": "ten damage vectors integrated over the full pass from one state",
-        "batch_target_s_per_vector": 0.1,
+        "batch_target_s_per_vector": _target("batch_per_vector"),
         "full_pass_allocated_peak_mb": peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "memory_target_mb": 500,
+        "memory_target_mb": _target("memory"),
     }
     progress(f"bench: full pass {single:.3f} s, batch {batch_t / 10:.3f} s per vector")
+    return forward
+
+
+def run_bench(
+    quick: bool = False,
+    damage: str | None = None,
+    progress: Callable[[str], None] = lambda m: None,
+) -> dict:
+    """The speed report. ``damage`` (the ``cmdea simulate --damage`` form, e.g. the paper's
+    case from the workflow's config/config.yaml) times the estimators on it; None skips them."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    report: dict = {
+        "machine": {"cores": os.cpu_count(), "blas_threads": 1, "python": sys.version.split()[0]}
+    }
+    overrides = (
+        {"geometry": {"slabs": 6, "known_slabs_before": 4, "known_slabs_after": 1}}
+        if quick
+        else None
+    )
+    t0 = time.perf_counter()
+    model = _model(overrides)
+    report["model_build_s"] = time.perf_counter() - t0
+    report["forward"] = _forward_report(model, progress)
     report["rk45"] = _rk45_comparison(model, 0.005 if quick else 0.02, progress)
-    if include_estimation and not quick:
-        improved = _estimation_run("improved", progress)
-        improved["target_s"] = 60.0
-        improved["paper_time_s"] = PAPER_IMPROVED_S
-        improved["speedup_vs_paper"] = PAPER_IMPROVED_S / improved["wall_time_s_process"]
-        regular = _estimation_run("regular", progress)
-        regular["target_s"] = 300.0
-        regular["paper_time_s"] = PAPER_REGULAR_S
-        regular["speedup_vs_paper"] = PAPER_REGULAR_S / regular["wall_time_s_process"]
-        report["estimation"] = {"improved": improved, "regular": regular}
+    report["rk45"]["target_speedup"] = _target("speedup_vs_rk45")
+    if damage is not None and not quick:
+        report["estimation"] = {
+            method: _estimation_report(method, damage, progress)
+            for method in ("improved", "regular")
+        }
+    elif not quick:
+        report["estimation_note"] = "no damage case given: estimation not timed"
+    report["targets"] = TARGETS
     return report
+
+
+def _estimation_report(method: str, damage: str, progress) -> dict:
+    run = _estimation_run(method, damage, progress)
+    paper = _target(f"paper_{method}")
+    run["target_s"] = _target(method)
+    run["paper_time_s"] = paper
+    run["speedup_vs_paper"] = paper / run["wall_time_s_process"]
+    return run
