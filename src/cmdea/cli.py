@@ -67,20 +67,19 @@ def _progress(quiet: bool):
 
 
 # ------------------------------------------------------------------------------- commands
+def _config_text(config: dict) -> str:
+    return yaml.safe_dump(config, sort_keys=False)
+
+
 def cmd_irregularity(args) -> None:
     from cmdea.config import load_config
-    from cmdea.hdf5io import atomic_h5, write_dataset
+    from cmdea.hdf5io import write_irregularity
 
     _check_out(args.output)
     config = load_config(args.config)
     x, z = _profile(config, args.spectrum, args.seed)
-    with atomic_h5(args.output) as fh:
-        fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
-        fh.attrs["spectrum"] = args.spectrum
-        fh.attrs["seed"] = args.seed
-        grp = fh.create_group("irregularity")
-        write_dataset(grp, "x_m", x, "m")
-        write_dataset(grp, "z_m", z, "m", description="vertical rail profile, positive downward")
+    write_irregularity(args.output, config_text=_config_text(config), spectrum=args.spectrum,
+                       seed=args.seed, x=x, z=z)
 
 
 def cmd_simulate(args) -> None:
@@ -105,7 +104,7 @@ def cmd_simulate(args) -> None:
     result = model.simulate(damage[None, :])
     write_measured(
         args.output,
-        config_text=yaml.safe_dump(config, sort_keys=False),
+        config_text=_config_text(config),
         attrs={
             "speed_kmh": args.speed,
             "spectrum": spectrum,
@@ -129,9 +128,7 @@ def cmd_simulate(args) -> None:
 
 
 def cmd_noise(args) -> None:
-    import h5py
-
-    from cmdea.hdf5io import atomic_h5, read_measured
+    from cmdea.hdf5io import read_measured, write_noisy
     from cmdea.noise import add_noise, snr_db
 
     _check_out(args.output)
@@ -142,37 +139,19 @@ def cmd_noise(args) -> None:
         raise UsageError(f"{args.input}: already holds a noisy signal; add noise to a clean one")
     clean = measured["signal/wheel_acceleration"]
     noisy = add_noise(clean, args.level, np.random.default_rng(args.seed))
-    with h5py.File(args.input, "r") as src, atomic_h5(args.output) as dst:
-        for key, value in src.attrs.items():
-            dst.attrs[key] = value
-        for name in src:
-            src.copy(src[name], dst, name=name)
-        del dst["signal/wheel_acceleration"]
-        sig = dst["signal"]
-        rate = measured["sampling_rate_hz"]
-        ds = sig.create_dataset("wheel_acceleration", data=noisy)
-        ds.attrs.update(
-            units="m/s^2",
-            sampling_rate_hz=rate,
-            description="front wheelset vertical acceleration with measurement noise",
-        )
-        ds = sig.create_dataset("wheel_acceleration_clean", data=clean)
-        ds.attrs.update(units="m/s^2", sampling_rate_hz=rate)
-        dst.attrs["noise_level"] = args.level
-        dst.attrs["noise_seed"] = args.seed
-        dst.attrs["snr_db"] = snr_db(clean, noisy)
+    write_noisy(args.input, args.output, noisy=noisy, noise_attrs={
+        "noise_level": args.level, "noise_seed": args.seed, "snr_db": snr_db(clean, noisy)})
 
 
 def cmd_effect_index(args) -> None:
     from cmdea.config import load_config, model_parameters
     from cmdea.disengagement import effect_index, full_damage
-    from cmdea.hdf5io import atomic_h5, write_dataset
+    from cmdea.hdf5io import write_effect_index
 
     _check_out(args.output)
     _check_speed(args.speed)
     config = load_config(args.config)
-    params = model_parameters(config)
-    geo = params.geometry
+    geo = model_parameters(config).geometry
     unit = args.unit if args.unit is not None else geo.n_estimated // 2 + 1
     if not 1 <= unit <= geo.n_estimated:
         raise UsageError(f"--unit: {unit} is outside 1..{geo.n_estimated}")
@@ -182,171 +161,99 @@ def cmd_effect_index(args) -> None:
     estimated[1, unit - 1] = 1.0
     result = model.simulate(full_damage(geo, estimated))
     start = geo.estimated_start + (unit - 1) * geo.unit_length
-    index = effect_index(
-        result.position_m,
-        result.wheel_acceleration[0],
-        result.wheel_acceleration[1],
-        start,
-        geo.unit_length,
-        5,
+    healthy, damaged = result.wheel_acceleration[0], result.wheel_acceleration[1]
+    index = effect_index(result.position_m, healthy, damaged, start, geo.unit_length, 5)
+    write_effect_index(
+        args.output,
+        config_text=_config_text(config),
+        attrs={"speed_kmh": args.speed, "spectrum": args.spectrum, "seed": args.seed,
+               "unit": unit, "unit_start_m": start, "unit_length_m": geo.unit_length},
+        index=index, position_m=result.position_m, healthy=healthy, damaged=damaged,
     )
-    with atomic_h5(args.output) as fh:
-        fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
-        fh.attrs.update(
-            speed_kmh=args.speed,
-            spectrum=args.spectrum,
-            seed=args.seed,
-            unit=unit,
-            unit_start_m=start,
-            unit_length_m=geo.unit_length,
-        )
-        grp = fh.create_group("effect")
-        write_dataset(
-            grp,
-            "index",
-            index[1:],
-            "m^2/s^4",
-            description="eu_i of the 1st..5th preceding unit (paper Eq. 12)",
-        )
-        write_dataset(grp, "index_own_unit", index[0], "m^2/s^4")
-        write_dataset(grp, "preceding_unit", np.arange(1, 6), "1")
-        write_dataset(grp, "position_m", result.position_m, "m")
-        write_dataset(grp, "acceleration_healthy", result.wheel_acceleration[0], "m/s^2")
-        write_dataset(grp, "acceleration_damaged", result.wheel_acceleration[1], "m/s^2")
 
 
-def _read_estimate(path: str) -> np.ndarray:
-    from cmdea.hdf5io import InputFileError, open_input
+def _read_start(path: str) -> np.ndarray:
+    from cmdea.hdf5io import InputFileError, read_estimate
 
-    with open_input(path) as fh:
-        if "estimate/damage" not in fh:
-            raise InputFileError(f"--start: {path} has no /estimate/damage")
-        return fh["estimate/damage"][()]
+    try:
+        return read_estimate(path)["damage"]
+    except InputFileError as exc:
+        raise UsageError(f"--start: {exc}") from None
 
 
-def cmd_estimate(args) -> None:
-    from cmdea import metrics
-    from cmdea.config import estimation_options, load_config, model_parameters
-    from cmdea.estimation import METHODS, Estimator
-    from cmdea.hdf5io import atomic_h5, read_measured, write_dataset
+def _measured_model(config: dict, path: str):
+    """The measured file ``path`` and the model of its pass; UsageError naming the file."""
+    from cmdea.config import model_parameters
+    from cmdea.hdf5io import read_measured
+    from cmdea.measured import MeasuredFileError, check_before_model, check_pass
 
-    _check_out(args.output)
-    if args.method not in METHODS:
-        raise UsageError(f"--method: {args.method!r} is not one of {', '.join(METHODS)}")
-    config = load_config(args.config)
-    options = estimation_options(config, args.generations)
-    params = model_parameters(config)
-    measured = read_measured(args.input)
-    acc = measured["signal/wheel_acceleration"]
-    if acc.ndim != 1 or acc.size == 0:
-        raise UsageError(f"{args.input}: /signal/wheel_acceleration must be a 1-D signal")
-    if not np.all(np.isfinite(acc)):
-        raise UsageError(f"{args.input}: /signal/wheel_acceleration holds NaN or infinite samples")
-    rate = measured["sampling_rate_hz"]
-    if abs(rate - params.integration.sampling_rate) > 1e-9 * rate:
-        raise UsageError(
-            f"{args.input}: sampling_rate_hz {rate:g} disagrees with the config's "
-            f"integration.sampling_rate {params.integration.sampling_rate:g}"
-        )
-    speed = float(measured["attrs"]["speed_kmh"])
-    _check_speed(speed)
-    profile_end = float(measured["irregularity/x_m"][-1])
-    if profile_end < params.geometry.length - 1e-6:
-        raise UsageError(
-            f"{args.input}: the measured track is {profile_end:g} m long, the "
-            f"config's model {params.geometry.length:g} m; estimate with the "
-            "--config the file was simulated with"
-        )
-    # Like the paper, the speed and the rail profile are taken as known: in the field they come
-    # from the train's odometry and a track recording car.
-    model = _build_model(config, speed, measured["irregularity/x_m"], measured["irregularity/z_m"])
-    if acc.size < model.n_samples:
-        raise UsageError(
-            f"{args.input}: the signal has {acc.size} samples, too short to cover "
-            f"the estimated units ({model.n_samples} needed at {speed:g} km/h)"
-        )
-    position = measured["signal/position_m"]
-    if (
-        position.size < model.n_samples
-        or np.max(np.abs(position[: model.n_samples] - model.position_m)) > 1e-6
-    ):
-        raise UsageError(
-            f"{args.input}: /signal/position_m disagrees with the model's pass at "
-            f"{speed:g} km/h (front wheel from {model.front_start:.3f} m); the "
-            "speed, geometry or sampling rate of the file and the config differ"
-        )
-    known = measured["track/damage"]
-    if known is not None and known.size != params.geometry.n_units:
-        raise UsageError(
-            f"{args.input}: /track/damage has {known.size} units, the config's "
-            f"track {params.geometry.n_units}"
-        )
-    start = None
-    if args.start:
-        if args.method != "refined":
-            raise UsageError("--start: only the refined method starts from an estimate")
-        start = _read_estimate(args.start)
-    say = _progress(args.quiet)
-    estimator = Estimator(model, acc, known, options, progress=say)
-    say(f"estimate: {args.method}, {params.geometry.n_estimated} units, seed {args.seed}")
-    result = estimator.run(args.method, np.random.default_rng(args.seed), start=start)
-    truth = measured["track/estimated_damage"]
-    scores = metrics.summarize(truth, result.damage) if truth is not None else {}
+    measured = read_measured(path)
+    try:
+        speed = check_before_model(measured, model_parameters(config))
+        model = _build_model(config, speed, measured["irregularity/x_m"],
+                             measured["irregularity/z_m"])
+        check_pass(measured, model)
+    except MeasuredFileError as exc:
+        raise UsageError(f"{path}: {exc}") from None
+    return measured, model
+
+
+def _write_estimate(args, config: dict, measured: dict, result, scores: dict) -> None:
+    from cmdea.hdf5io import write_estimate
+
     width = max(len(p.best_objective) for p in result.phases)
     history = np.full((len(result.phases), width), np.nan)
     for i, phase in enumerate(result.phases):
         history[i, : len(phase.best_objective)] = phase.best_objective
-    phase_units = np.array([[p.units[0], p.units[-1]] for p in result.phases])
-    with atomic_h5(args.output) as fh:
-        fh.attrs["config"] = yaml.safe_dump(config, sort_keys=False)
-        fh.attrs.update(
-            method=args.method,
-            seed=args.seed,
-            speed_kmh=speed,
-            spectrum=str(measured["attrs"].get("spectrum", "")),
-            noise_level=float(measured["attrs"].get("noise_level", 0.0)),
-            wall_time_s=result.wall_time_s,
-            n_forward_evaluations=result.n_forward_evaluations,
-            n_simulated_samples=result.n_simulated_samples,
-            source_file=str(args.input),
-        )
-        for key, value in scores.items():
-            fh.attrs[key] = value
-        est = fh.create_group("estimate")
-        write_dataset(
-            est,
-            "damage",
-            result.damage,
-            "1",
-            description="estimated disengagement degree of units 1..N",
-        )
-        if truth is not None:
-            write_dataset(est, "true_damage", truth, "1")
-        if result.improved_damage is not None:
-            write_dataset(
-                est,
-                "improved_damage",
-                result.improved_damage,
-                "1",
-                description="the phased GA estimate the refinement started from",
-            )
-        hist = est.create_group("history")
-        write_dataset(
-            hist,
-            "best_objective",
-            history,
-            "m^2/s^4",
-            description="best objective per generation (GA phases) or iteration "
-            "(refinement), one row per phase, NaN-padded",
-        )
-        write_dataset(
-            hist,
-            "phase_units",
-            phase_units,
-            "1",
-            description="first and last estimated unit of each phase (1-based)",
-        )
-        write_dataset(hist, "early_exit", np.array([p.early_exit for p in result.phases]), "1")
+    attrs = {
+        "method": args.method,
+        "seed": args.seed,
+        "speed_kmh": float(measured["attrs"]["speed_kmh"]),
+        "spectrum": str(measured["attrs"].get("spectrum", "")),
+        "noise_level": float(measured["attrs"].get("noise_level", 0.0)),
+        "wall_time_s": result.wall_time_s,
+        "n_forward_evaluations": result.n_forward_evaluations,
+        "n_simulated_samples": result.n_simulated_samples,
+        "source_file": str(args.input),
+        **scores,
+    }
+    write_estimate(
+        args.output,
+        config_text=_config_text(config),
+        attrs=attrs,
+        damage=result.damage,
+        true_damage=measured["track/estimated_damage"],
+        improved_damage=result.improved_damage,
+        best_objective=history,
+        phase_units=np.array([[p.units[0], p.units[-1]] for p in result.phases]),
+        early_exit=np.array([p.early_exit for p in result.phases]),
+    )
+
+
+def cmd_estimate(args) -> None:
+    from cmdea import metrics
+    from cmdea.config import estimation_options, load_config
+    from cmdea.estimation import METHODS, Estimator
+
+    _check_out(args.output)
+    if args.method not in METHODS:
+        raise UsageError(f"--method: {args.method!r} is not one of {', '.join(METHODS)}")
+    if not (np.isfinite(args.threshold) and 0 <= args.threshold < 1):
+        raise UsageError(f"--threshold: {args.threshold} must be in [0, 1)")
+    if args.start and args.method != "refined":
+        raise UsageError("--start: only the refined method starts from an estimate")
+    config = load_config(args.config)
+    options = estimation_options(config, args.generations)
+    measured, model = _measured_model(config, args.input)
+    start = _read_start(args.start) if args.start else None
+    say = _progress(args.quiet)
+    estimator = Estimator(model, measured["signal/wheel_acceleration"], measured["track/damage"],
+                          options, progress=say)
+    say(f"estimate: {args.method}, {model.geometry.n_estimated} units, seed {args.seed}")
+    result = estimator.run(args.method, np.random.default_rng(args.seed), start=start)
+    truth = measured["track/estimated_damage"]
+    scores = metrics.summarize(truth, result.damage, args.threshold) if truth is not None else {}
+    _write_estimate(args, config, measured, result, scores)
     if scores:
         say(
             f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
@@ -368,6 +275,10 @@ def cmd_bench(args) -> None:
 
 # ------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
+    from cmdea.estimation import METHODS
+    from cmdea.irregularity import SPECTRA
+    from cmdea.metrics import DETECTION_THRESHOLD
+
     parser = _Parser(prog="cmdea", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"cmdea {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -380,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument(
                 "--spectrum",
                 default="china",
-                help="china | german-low | german-high | none (default china)",
+                help=f"{' | '.join(SPECTRA)} (default china)",
             )
             p.add_argument("--seed", type=int, default=0, help="irregularity seed (default 0)")
 
@@ -412,11 +323,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("estimate", help="estimate the disengagement degrees from a measurement")
     p.add_argument("input")
     p.add_argument("--config", help="model/estimation YAML overriding config/model.yaml")
-    p.add_argument("--method", default="improved", help="improved | regular | refined")
+    p.add_argument("--method", default="improved",
+                   help=f"{' | '.join(METHODS)} (default improved)")
     p.add_argument("--seed", type=int, default=0, help="GA seed")
     p.add_argument("--generations", type=int, help="override estimation max_generations")
     p.add_argument("--start", help="refined only: start from this estimate file's /estimate/damage "
                    "(e.g. the improved estimate with the same seed) instead of running the GA")
+    p.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD,
+                   help="a unit counts as damaged when d > this, for the precision and recall "
+                   f"against a known truth (default {DETECTION_THRESHOLD:g}, the workflow's "
+                   "detection_threshold)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_estimate)

@@ -19,6 +19,7 @@ class DamageSpecError(ValueError):
 def parse_damage_spec(spec: str | None, n_estimated: int) -> np.ndarray:
     """'11:0.2,31:0.4' -> degrees of the n_estimated units (1-based unit numbers)."""
     d = np.zeros(n_estimated)
+    given: set[int] = set()
     if spec is None or spec.strip() == "":
         return d
     for item in spec.split(","):
@@ -32,6 +33,9 @@ def parse_damage_spec(spec: str | None, n_estimated: int) -> np.ndarray:
             raise DamageSpecError(f"--damage: {item!r} is not unit:degree (e.g. 11:0.2)") from None
         if not 1 <= unit <= n_estimated:
             raise DamageSpecError(f"--damage: unit {unit} is outside 1..{n_estimated}")
+        if unit in given:
+            raise DamageSpecError(f"--damage: unit {unit} is given twice")
+        given.add(unit)
         if not (np.isfinite(degree) and 0.0 <= degree <= 1.0):
             raise DamageSpecError(
                 f"--damage: degree {degree_text} of unit {unit} is outside [0, 1]"

@@ -1,7 +1,15 @@
 """HDF5 files of the project: written atomically, every dataset with a ``units`` attribute.
 
-Layouts (see README): a *measured* file (``cmdea simulate`` / ``cmdea noise``) holds
-``/signal``, ``/track`` and ``/irregularity``; an *estimate* file holds ``/estimate``.
+Every layout of the project is read and written here and nowhere else (see the README):
+
+* an *irregularity* file (``cmdea irregularity``): ``/irregularity``;
+* a *measured* file (``cmdea simulate`` / ``cmdea noise``): ``/signal``, ``/track``,
+  ``/irregularity``;
+* an *estimate* file (``cmdea estimate``): ``/estimate``;
+* an *effect index* file (``cmdea effect-index``): ``/effect``.
+
+Any output file, HDF5 or not, is written under a temporary name beside the target and renamed
+once complete (:func:`atomic_path`), so a failed run leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -11,6 +19,7 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -22,23 +31,29 @@ class InputFileError(ValueError):
     """An input HDF5 file that is missing, unreadable or lacks an expected dataset."""
 
 
+# ------------------------------------------------------------------------ writing and reading
 @contextmanager
-def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
-    """Open a temporary HDF5 file beside ``path``; rename it to ``path`` only on success."""
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write; renamed to ``path`` only on success."""
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     directory.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
     os.close(fd)
     try:
-        with h5py.File(tmp, "w") as fh:
-            fh.attrs["cmdea_version"] = __version__
-            yield fh
+        yield Path(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-        raise
+
+
+@contextmanager
+def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
+    """Open a temporary HDF5 file beside ``path``; rename it to ``path`` only on success."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as fh:
+        fh.attrs["cmdea_version"] = __version__
+        yield fh
 
 
 def open_input(path: str | Path) -> h5py.File:
@@ -52,6 +67,20 @@ def open_input(path: str | Path) -> h5py.File:
         raise InputFileError(f"{path}: not an HDF5 file") from None
 
 
+def _plain(value: Any) -> Any:
+    """An attribute value as Python: bytes decoded, numpy scalars as int/float/bool."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def read_attrs(node: h5py.HLObject) -> dict[str, Any]:
+    """The attributes of a file, group or dataset as plain Python values."""
+    return {key: _plain(value) for key, value in node.attrs.items()}
+
+
 def write_dataset(group: h5py.Group, name: str, data, units: str, **attrs) -> h5py.Dataset:
     ds = group.create_dataset(name, data=np.asarray(data))
     ds.attrs["units"] = units
@@ -60,32 +89,76 @@ def write_dataset(group: h5py.Group, name: str, data, units: str, **attrs) -> h5
     return ds
 
 
+def _require(fh: h5py.File, path: Path, names: tuple[str, ...]) -> None:
+    for name in names:
+        if name not in fh:
+            raise InputFileError(f"{path}: dataset /{name} is missing")
+
+
+def _optional(fh: h5py.File, name: str) -> np.ndarray | None:
+    return fh[name][()] if name in fh else None
+
+
+def _write_root(fh: h5py.File, config_text: str, attrs: dict) -> None:
+    fh.attrs["config"] = config_text
+    for key, value in attrs.items():
+        fh.attrs[key] = value
+
+
+# ------------------------------------------------------------------------------ irregularity
+def _write_profile(fh: h5py.File, x, z) -> None:
+    irr = fh.create_group("irregularity")
+    write_dataset(irr, "x_m", x, "m")
+    write_dataset(irr, "z_m", z, "m", description="vertical rail profile, positive downward")
+
+
+def write_irregularity(path: str | Path, *, config_text: str, spectrum: str, seed: int,
+                       x, z) -> None:
+    """An irregularity file: ``/irregularity/x_m`` and ``z_m``, the spectrum and seed."""
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, {"spectrum": spectrum, "seed": seed})
+        _write_profile(fh, x, z)
+
+
+def read_irregularity(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(x_m, z_m, root attributes) of any file holding ``/irregularity``."""
+    path = Path(path)
+    with open_input(path) as fh:
+        _require(fh, path, ("irregularity/x_m", "irregularity/z_m"))
+        return fh["irregularity/x_m"][()], fh["irregularity/z_m"][()], read_attrs(fh)
+
+
+# ---------------------------------------------------------------------------------- measured
 MEASURED_DATASETS = (
     "signal/wheel_acceleration",
     "signal/position_m",
     "irregularity/x_m",
     "irregularity/z_m",
 )
+# A field measurement has no contact forces, no time axis and no truth.
+MEASURED_OPTIONAL = ("track/damage", "track/estimated_damage", "signal/wheel_acceleration_clean",
+                     "signal/time_s", "signal/contact_force_n")
 
 
 def read_measured(path: str | Path) -> dict:
-    """Read a measured file; InputFileError names a missing dataset or attribute."""
+    """Read a measured file; InputFileError names a missing dataset or attribute.
+
+    Keys: the dataset paths of MEASURED_DATASETS and MEASURED_OPTIONAL (None if absent),
+    ``sampling_rate_hz``, ``units`` (dataset path -> its units) and ``attrs`` (the root
+    attributes).
+    """
     path = Path(path)
     with open_input(path) as fh:
-        out: dict = {}
-        for name in MEASURED_DATASETS:
-            if name not in fh:
-                raise InputFileError(f"{path}: dataset /{name} is missing")
-            out[name] = fh[name][()]
+        _require(fh, path, MEASURED_DATASETS)
+        out: dict = {name: fh[name][()] for name in MEASURED_DATASETS}
         acc = fh["signal/wheel_acceleration"]
         if "sampling_rate_hz" not in acc.attrs:
             raise InputFileError(f"{path}: /signal/wheel_acceleration has no sampling_rate_hz")
         out["sampling_rate_hz"] = float(acc.attrs["sampling_rate_hz"])
-        # Optional: a field measurement has no contact forces and no truth.
-        for name in ("track/damage", "track/estimated_damage", "signal/wheel_acceleration_clean",
-                     "signal/time_s", "signal/contact_force_n"):
-            out[name] = fh[name][()] if name in fh else None
-        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh.attrs.items()}
+        out.update({name: _optional(fh, name) for name in MEASURED_OPTIONAL})
+        out["units"] = {name: str(_plain(fh[name].attrs.get("units", "")))
+                        for name in MEASURED_DATASETS + MEASURED_OPTIONAL if name in fh}
+        out["attrs"] = read_attrs(fh)
     for key in ("speed_kmh", "config"):
         if key not in out["attrs"]:
             raise InputFileError(f"{path}: root attribute {key!r} is missing")
@@ -106,12 +179,10 @@ def write_measured(
     estimated_damage,
     irregularity_x,
     irregularity_z,
-    wheel_acceleration_clean=None,
 ) -> None:
+    """A simulated measured file (``cmdea simulate``); see :func:`write_noisy` for noise."""
     with atomic_h5(path) as fh:
-        fh.attrs["config"] = config_text
-        for key, value in attrs.items():
-            fh.attrs[key] = value
+        _write_root(fh, config_text, attrs)
         sig = fh.create_group("signal")
         write_dataset(
             sig,
@@ -121,14 +192,6 @@ def write_measured(
             sampling_rate_hz=sampling_rate_hz,
             description="front wheelset vertical acceleration, positive downward",
         )
-        if wheel_acceleration_clean is not None:
-            write_dataset(
-                sig,
-                "wheel_acceleration_clean",
-                wheel_acceleration_clean,
-                "m/s^2",
-                sampling_rate_hz=sampling_rate_hz,
-            )
         write_dataset(
             sig, "position_m", position_m, "m", description="front wheel position along the track"
         )
@@ -155,18 +218,117 @@ def write_measured(
             "1",
             description="d of the estimated units (paper numbering 1..N)",
         )
-        irr = fh.create_group("irregularity")
-        write_dataset(irr, "x_m", irregularity_x, "m")
-        write_dataset(
-            irr, "z_m", irregularity_z, "m", description="vertical rail profile, positive downward"
-        )
+        _write_profile(fh, irregularity_x, irregularity_z)
 
 
-def read_irregularity(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict]:
+def write_noisy(source: str | Path, path: str | Path, *, noisy, noise_attrs: dict) -> None:
+    """A copy of the measured file ``source`` whose wheel acceleration is ``noisy``.
+
+    Everything of ``source`` is kept; its clean signal moves to
+    ``/signal/wheel_acceleration_clean`` and ``noise_attrs`` (noise_level, noise_seed, snr_db)
+    are added to the root attributes.
+    """
+    source = Path(source)
+    with open_input(source) as src, atomic_h5(path) as dst:
+        _require(src, source, ("signal/wheel_acceleration",))
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+        for name in src:
+            src.copy(src[name], dst, name=name)
+        clean = dst["signal/wheel_acceleration"][()]
+        rate = dst["signal/wheel_acceleration"].attrs["sampling_rate_hz"]
+        del dst["signal/wheel_acceleration"]
+        sig = dst["signal"]
+        write_dataset(sig, "wheel_acceleration", noisy, "m/s^2", sampling_rate_hz=rate,
+                      description="front wheelset vertical acceleration with measurement noise")
+        write_dataset(sig, "wheel_acceleration_clean", clean, "m/s^2", sampling_rate_hz=rate)
+        for key, value in noise_attrs.items():
+            dst.attrs[key] = value
+
+
+# ---------------------------------------------------------------------------------- estimate
+def write_estimate(
+    path: str | Path,
+    *,
+    config_text: str,
+    attrs: dict,
+    damage,
+    true_damage=None,
+    improved_damage=None,
+    best_objective,
+    phase_units,
+    early_exit,
+) -> None:
+    """An estimate file (``cmdea estimate``): ``/estimate`` and its ``history``."""
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, attrs)
+        est = fh.create_group("estimate")
+        write_dataset(est, "damage", damage, "1",
+                      description="estimated disengagement degree of units 1..N")
+        if true_damage is not None:
+            write_dataset(est, "true_damage", true_damage, "1")
+        if improved_damage is not None:
+            write_dataset(est, "improved_damage", improved_damage, "1",
+                          description="the phased GA estimate the refinement started from")
+        hist = est.create_group("history")
+        write_dataset(hist, "best_objective", best_objective, "m^2/s^4",
+                      description="best objective per generation (GA phases) or iteration "
+                      "(refinement), one row per phase, NaN-padded")
+        write_dataset(hist, "phase_units", phase_units, "1",
+                      description="first and last estimated unit of each phase (1-based)")
+        write_dataset(hist, "early_exit", early_exit, "1")
+
+
+def read_estimate(path: str | Path) -> dict[str, Any]:
+    """An estimate file: damage, true_damage, improved_damage, best_objective, phase_units
+    (None where absent), objective_units and the root attributes ``attrs``."""
     path = Path(path)
     with open_input(path) as fh:
-        for name in ("irregularity/x_m", "irregularity/z_m"):
-            if name not in fh:
-                raise InputFileError(f"{path}: dataset /{name} is missing")
-        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in fh.attrs.items()}
-        return fh["irregularity/x_m"][()], fh["irregularity/z_m"][()], attrs
+        _require(fh, path, ("estimate/damage",))
+        objective = "estimate/history/best_objective"
+        return {
+            "damage": fh["estimate/damage"][()],
+            "true_damage": _optional(fh, "estimate/true_damage"),
+            "improved_damage": _optional(fh, "estimate/improved_damage"),
+            "best_objective": _optional(fh, objective),
+            "phase_units": _optional(fh, "estimate/history/phase_units"),
+            "objective_units": str(read_attrs(fh[objective]).get("units", "m^2/s^4"))
+            if objective in fh else "m^2/s^4",
+            "attrs": read_attrs(fh),
+        }
+
+
+# ------------------------------------------------------------------------------ effect index
+def write_effect_index(path: str | Path, *, config_text: str, attrs: dict, index,
+                       position_m, healthy, damaged) -> None:
+    """An effect index file (paper Fig. 5): ``index[0]`` is the disengaged unit's own,
+    ``index[1:]`` those of its 1st.. preceding units; the two passes' accelerations."""
+    index = np.asarray(index)
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, attrs)
+        grp = fh.create_group("effect")
+        write_dataset(grp, "index", index[1:], "m^2/s^4",
+                      description=f"eu_i of the 1st..{index.size - 1}th preceding unit "
+                      "(paper Eq. 12)")
+        write_dataset(grp, "index_own_unit", index[0], "m^2/s^4")
+        write_dataset(grp, "preceding_unit", np.arange(1, index.size), "1")
+        write_dataset(grp, "position_m", position_m, "m")
+        write_dataset(grp, "acceleration_healthy", healthy, "m/s^2")
+        write_dataset(grp, "acceleration_damaged", damaged, "m/s^2")
+
+
+EFFECT_DATASETS = ("effect/index", "effect/index_own_unit", "effect/preceding_unit",
+                   "effect/position_m", "effect/acceleration_healthy",
+                   "effect/acceleration_damaged")
+
+
+def read_effect_index(path: str | Path) -> dict[str, Any]:
+    """An effect index file: its datasets by name (``index``, ``position_m``, ...),
+    ``index_units`` and the root attributes ``attrs``."""
+    path = Path(path)
+    with open_input(path) as fh:
+        _require(fh, path, EFFECT_DATASETS)
+        out: dict[str, Any] = {name.split("/")[1]: fh[name][()] for name in EFFECT_DATASETS}
+        out["index_units"] = str(read_attrs(fh["effect/index"]).get("units", "m^2/s^4"))
+        out["attrs"] = read_attrs(fh)
+    return out

@@ -21,7 +21,18 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["detection_scores", "error_E", "max_abs_error", "rms_error", "summarize"]
+__all__ = [
+    "DETECTION_THRESHOLD",
+    "detection_scores",
+    "error_E",
+    "max_abs_error",
+    "rms_error",
+    "summarize",
+]
+
+# A unit counts as damaged when d exceeds this: the default of ``cmdea estimate --threshold``
+# and the value of ``detection_threshold`` in config/config.yaml (a test keeps them equal).
+DETECTION_THRESHOLD = 0.05
 
 
 def _pair(true: ArrayLike, estimate: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -53,7 +64,7 @@ def max_abs_error(true: ArrayLike, estimate: ArrayLike) -> float:
 
 
 def detection_scores(
-    true: ArrayLike, estimate: ArrayLike, threshold: float = 0.05
+    true: ArrayLike, estimate: ArrayLike, threshold: float = DETECTION_THRESHOLD
 ) -> tuple[float, float]:
     """(precision, recall) of flagging damaged units, damaged meaning ``d > threshold``.
 
@@ -72,7 +83,9 @@ def detection_scores(
     return precision, recall
 
 
-def summarize(true: ArrayLike, estimate: ArrayLike, threshold: float = 0.05) -> dict[str, float]:
+def summarize(
+    true: ArrayLike, estimate: ArrayLike, threshold: float = DETECTION_THRESHOLD
+) -> dict[str, float]:
     """All measures in one dict: E, rms_error, max_abs_error, precision, recall."""
     precision, recall = detection_scores(true, estimate, threshold)
     return {

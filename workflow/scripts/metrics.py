@@ -18,9 +18,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import wfio
 
-from cmdea.metrics import summarize
+from cmdea.metrics import DETECTION_THRESHOLD, summarize
 
 FIELDS = ("E", "rms_error", "max_abs_error", "precision", "recall", "wall_time_s",
           "n_forward_evaluations")
@@ -66,9 +67,13 @@ def pair_starts(files: list[str], starts: list[str] | None) -> list[str | None]:
     return out
 
 
-def _median(values: list[float | None]) -> float | None:
-    finite = [v for v in values if v is not None]
-    return float(np.median(finite)) if finite else None
+def medians(runs: pd.DataFrame) -> dict[str, float | None]:
+    """The median of every field of FIELDS over the runs with a value (None if none has)."""
+    out: dict[str, float | None] = {}
+    for key in FIELDS:
+        known = pd.to_numeric(runs[key], errors="coerce").dropna()
+        out[key] = float(np.median(known.to_numpy())) if len(known) else None
+    return out
 
 
 def median_index(runs: list[dict[str, Any]]) -> int:
@@ -85,6 +90,7 @@ def scenario_metrics(files: list[str], scenario: str, method: str, threshold: fl
                      noise_level: float, starts: list[str] | None = None) -> dict[str, Any]:
     runs = [run_metrics(f, threshold, s) for f, s in zip(files, pair_starts(files, starts),
                                                           strict=True)]
+    frame = pd.DataFrame(runs, columns=["file", "seed", *FIELDS, "n_estimated"])
     return {
         "scenario": scenario,
         "method": method,
@@ -95,7 +101,7 @@ def scenario_metrics(files: list[str], scenario: str, method: str, threshold: fl
         "E_paper": wfio.finite_or_none(paper_E),
         "n_seeds": len(runs),
         "n_estimated": runs[0]["n_estimated"],
-        "median": {k: _median([r[k] for r in runs]) for k in FIELDS},
+        "median": medians(frame),
         "median_run": median_index(runs),
         "runs": runs,
     }
@@ -108,8 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", required=True)
     parser.add_argument("--paper-E", type=float, default=float("nan"),
                         help="the paper's E for this scenario (nan: none)")
-    parser.add_argument("--threshold", type=float, default=0.05,
-                        help="a unit is damaged when d > this (default 0.05)")
+    parser.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD,
+                        help="a unit is damaged when d > this (default "
+                        f"{DETECTION_THRESHOLD:g})")
     parser.add_argument("--speed", type=float, required=True, help="km/h")
     parser.add_argument("--spectrum", required=True)
     parser.add_argument("--noise-level", type=float, required=True)

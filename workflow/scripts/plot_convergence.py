@@ -16,6 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import wfio  # noqa: E402
 
+from cmdea.metrics import DETECTION_THRESHOLD  # noqa: E402
+
 MAX_LINES = 10
 
 
@@ -32,7 +34,7 @@ def damaged_phases(phase_units: np.ndarray, truth: np.ndarray | None,
     return rows[:MAX_LINES]
 
 
-def plot_convergence(metrics_path: str, threshold: float = 0.05) -> plt.Figure:
+def plot_convergence(metrics_path: str, threshold: float = DETECTION_THRESHOLD) -> plt.Figure:
     metrics = wfio.load_metrics(metrics_path)
     run = wfio.median_run(metrics)
     est = wfio.read_estimate(run["file"])
@@ -81,7 +83,7 @@ def plot_convergence(metrics_path: str, threshold: float = 0.05) -> plt.Figure:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("metrics", help="JSON of metrics.py")
-    parser.add_argument("--threshold", type=float, default=0.05)
+    parser.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD)
     parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
     args = parser.parse_args(argv)
     try:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import h5py
 import matplotlib
 
 matplotlib.use("Agg")
@@ -22,14 +21,11 @@ import wfio  # noqa: E402
 
 
 def plot_effect_index(path: str) -> plt.Figure:
-    with h5py.File(path, "r") as fh:
-        attrs = wfio.read_attrs(fh)
-        index = fh["effect/index"][()]
-        index_units = wfio.read_attrs(fh["effect/index"]).get("units", "m^2/s^4")
-        preceding = fh["effect/preceding_unit"][()]
-        position = fh["effect/position_m"][()]
-        damaged = fh["effect/acceleration_damaged"][()]
-        healthy = fh["effect/acceleration_healthy"][()]
+    effect = wfio.read_effect_index(path)
+    attrs = effect["attrs"]
+    index, index_units = effect["index"], effect["index_units"]
+    preceding, position = effect["preceding_unit"], effect["position_m"]
+    damaged, healthy = effect["acceleration_damaged"], effect["acceleration_healthy"]
     unit_length = float(attrs.get("unit_length_m", 0.65))
     start = attrs.get("unit_start_m")
 

@@ -11,13 +11,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-import h5py
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import wfio  # noqa: E402
+
+from cmdea.hdf5io import read_measured  # noqa: E402
+from cmdea.metrics import DETECTION_THRESHOLD  # noqa: E402
 
 
 def damaged_runs(estimated: np.ndarray, threshold: float) -> list[tuple[int, int]]:
@@ -31,13 +33,15 @@ def damaged_runs(estimated: np.ndarray, threshold: float) -> list[tuple[int, int
     return runs
 
 
-def plot_signal(path: str, threshold: float = 0.05) -> plt.Figure:
-    with h5py.File(path, "r") as fh:
-        attrs = wfio.read_attrs(fh)
-        position = fh["signal/position_m"][()]
-        acceleration = fh["signal/wheel_acceleration"][()]
-        acc_units = wfio.read_attrs(fh["signal/wheel_acceleration"]).get("units", "m/s^2")
-        estimated = fh["track/estimated_damage"][()]
+def plot_signal(path: str, threshold: float = DETECTION_THRESHOLD) -> plt.Figure:
+    measured = read_measured(path)
+    attrs = measured["attrs"]
+    position = measured["signal/position_m"]
+    acceleration = measured["signal/wheel_acceleration"]
+    acc_units = measured["units"]["signal/wheel_acceleration"] or "m/s^2"
+    estimated = measured["track/estimated_damage"]
+    if estimated is None:
+        raise ValueError(f"{path}: dataset /track/estimated_damage is missing")
     unit_length = float(attrs["unit_length_m"])
     start = int(attrs["first_estimated_unit"]) * unit_length
     edges = start + unit_length * np.arange(estimated.size + 1)
@@ -78,7 +82,7 @@ def plot_signal(path: str, threshold: float = 0.05) -> plt.Figure:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("measured", help="MEASURED.h5 of cmdea simulate")
-    parser.add_argument("--threshold", type=float, default=0.05)
+    parser.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD)
     parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
     args = parser.parse_args(argv)
     try:

@@ -9,66 +9,63 @@ The CSV has exactly the columns of ``COLUMNS``; an empty cell is a value that is
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 from typing import Any
 
+import pandas as pd
 import wfio
 
 COLUMNS = ("scenario", "method", "E", "E_paper", "max_abs_error", "precision", "recall",
            "wall_time_s")
-
-
-def rows(metrics: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    out = []
-    for m in metrics:
-        med = m["median"]
-        out.append({"scenario": m["scenario"], "method": m["method"], "E": med["E"],
-                    "E_paper": m["E_paper"], "max_abs_error": med["max_abs_error"],
-                    "precision": med["precision"], "recall": med["recall"],
-                    "wall_time_s": med["wall_time_s"], "n_seeds": m["n_seeds"],
-                    "n_estimated": m["n_estimated"], "threshold": m["threshold"]})
-    return out
-
-
-def _cell(value: Any, fmt: str) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, str):
-        return value
-    return format(value, fmt)
-
-
 CSV_FORMATS = {"E": ".6e", "E_paper": ".6e", "max_abs_error": ".6g", "precision": ".6g",
                "recall": ".6g", "wall_time_s": ".4g"}
 MD_FORMATS = {"E": ".3e", "E_paper": ".3e", "max_abs_error": ".3f", "precision": ".2f",
               "recall": ".2f", "wall_time_s": ".1f"}
 
 
-def to_csv(table: list[dict[str, Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(COLUMNS)
-    for row in table:
-        writer.writerow([_cell(row[c], CSV_FORMATS.get(c, "")) for c in COLUMNS])
-    return buf.getvalue()
+def table(metrics: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per scenario and method: the medians, the paper's E and the run settings."""
+    return pd.DataFrame(
+        [{"scenario": m["scenario"], "method": m["method"], **{
+            k: m["median"][k] for k in ("E", "max_abs_error", "precision", "recall",
+                                        "wall_time_s")},
+          "E_paper": m["E_paper"], "n_seeds": m["n_seeds"], "n_estimated": m["n_estimated"],
+          "threshold": m["threshold"]} for m in metrics],
+        columns=[*COLUMNS, "n_seeds", "n_estimated", "threshold"],
+    )
 
 
-def to_markdown(table: list[dict[str, Any]]) -> str:
-    units = sorted({row["n_estimated"] for row in table})
-    thresholds = sorted({row["threshold"] for row in table})
-    lines = [
-        "| " + " | ".join(COLUMNS) + " |",
-        "| " + " | ".join("---" if c in ("scenario", "method") else "---:" for c in COLUMNS)
-        + " |",
-    ]
-    for row in table:
-        lines.append("| " + " | ".join(_cell(row[c], MD_FORMATS.get(c, "")) or "–"
-                                       for c in COLUMNS) + " |")
-    lines += [
+def _cell(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and pd.isna(value)):
+        return ""
+    if isinstance(value, str):
+        return value
+    return format(value, fmt)
+
+
+def formatted(frame: pd.DataFrame, formats: dict[str, str]) -> pd.DataFrame:
+    """The columns of COLUMNS as text, an unknown value as the empty string."""
+    return pd.DataFrame({c: [_cell(v, formats.get(c, "")) for v in frame[c].astype(object)]
+                         for c in COLUMNS})
+
+
+def to_csv(frame: pd.DataFrame) -> str:
+    return formatted(frame, CSV_FORMATS).to_csv(index=False, lineterminator="\n")
+
+
+def _markdown_rows(text: pd.DataFrame) -> list[str]:
+    align = ["---" if c in ("scenario", "method") else "---:" for c in text.columns]
+    cells = [list(text.columns), align]
+    cells += [[v or "–" for v in row] for row in text.itertuples(index=False)]
+    return ["| " + " | ".join(row) + " |" for row in cells]
+
+
+def to_markdown(frame: pd.DataFrame) -> str:
+    units = sorted(set(frame["n_estimated"]))
+    thresholds = sorted(set(frame["threshold"]))
+    lines = _markdown_rows(formatted(frame, MD_FORMATS)) + [
         "",
-        f"Medians over {wfio.seeds_text(row['n_seeds'] for row in table)}; "
+        f"Medians over {wfio.seeds_text(int(n) for n in frame['n_seeds'])}; "
         f"{', '.join(map(str, units))} estimated units. E is the paper's Eq. 13 as printed, "
         "sqrt(sum (d_i - d~_i)^2) / N; E_paper is the value the paper reports for the "
         "scenario (the refined estimator is compared with the paper's CMDEA). max_abs_error is "
@@ -87,13 +84,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--md", required=True)
     args = parser.parse_args(argv)
     try:
-        table = rows([wfio.load_metrics(p) for p in args.metrics])
+        frame = table([wfio.load_metrics(p) for p in args.metrics])
     except (OSError, ValueError, KeyError) as exc:
         print(f"summarize: error: {exc}", file=sys.stderr)
         return 2
-    wfio.write_text(args.csv, to_csv(table))
-    wfio.write_text(args.md, to_markdown(table))
-    print(to_markdown(table))
+    wfio.write_text(args.csv, to_csv(frame))
+    wfio.write_text(args.md, to_markdown(frame))
+    print(to_markdown(frame))
     return 0
 
 

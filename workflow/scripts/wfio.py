@@ -1,51 +1,49 @@
-"""Shared helpers of the workflow scripts: atomic writes, estimate files, labels.
+"""Shared helpers of the workflow scripts: atomic text and figure files, labels.
 
-A script that fails leaves no output behind: every file is written under a temporary name in
-the target directory and renamed once it is complete.
+A script that fails leaves no output behind: every file is written through
+:func:`cmdea.hdf5io.atomic_path` (a temporary name in the target directory, renamed once
+complete). HDF5 files are read with :mod:`cmdea.hdf5io` alone.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-import h5py
-import numpy as np
+from cmdea.estimation import METHODS
+from cmdea.hdf5io import atomic_path, read_effect_index, read_estimate  # noqa: F401
+from cmdea.irregularity import SPECTRA
+from cmdea.noise import nominal_snr_db
 
-METHOD_LABELS = {
+
+def _labels(names: tuple[str, ...], labels: dict[str, str], kind: str) -> dict[str, str]:
+    """``labels`` in the package's order of ``names``; every name must have its label."""
+    missing = [name for name in names if name not in labels]
+    if missing:
+        raise KeyError(f"wfio: no label for the {kind} {', '.join(missing)}")
+    return {name: labels[name] for name in names}
+
+
+METHOD_LABELS = _labels(METHODS, {
     "improved": "CMDEA (paper's improved GA)",
     "regular": "regular GA (paper's baseline)",
     "refined": "refined CMDEA (ours)",
-}
-SPECTRUM_LABELS = {
+}, "method")
+SPECTRUM_LABELS = _labels(SPECTRA, {
     "china": "China ballastless spectrum",
     "german-low": "German low-disturbance spectrum",
     "german-high": "German high-disturbance spectrum",
     "none": "smooth rail",
-}
-
-
-def _temporary(path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    return Path(tmp)
+}, "spectrum")
 
 
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same directory."""
-    path = Path(path)
-    tmp = _temporary(path)
-    try:
+    with atomic_path(path) as tmp:
         tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def write_json(path: str | Path, data: Any) -> None:
@@ -55,46 +53,9 @@ def write_json(path: str | Path, data: Any) -> None:
 def save_figure(fig: Any, paths: Iterable[str | Path], dpi: int = 150) -> None:
     """Save a matplotlib figure to every path, the format taken from its suffix."""
     for path in map(Path, paths):
-        tmp = _temporary(path)
-        try:
+        with atomic_path(path) as tmp:
             fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=dpi,
                         bbox_inches="tight")
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-
-
-def _text(value: Any) -> Any:
-    if isinstance(value, bytes):
-        return value.decode()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def read_attrs(node: h5py.HLObject) -> dict[str, Any]:
-    return {key: _text(value) for key, value in node.attrs.items()}
-
-
-def read_estimate(path: str | Path) -> dict[str, Any]:
-    """An EST.h5 of ``cmdea estimate``: damage, truth (or None), history, root attributes."""
-    with h5py.File(path, "r") as fh:
-        if "estimate/damage" not in fh:
-            raise ValueError(f"{path}: dataset /estimate/damage is missing")
-        out: dict[str, Any] = {
-            "damage": fh["estimate/damage"][()],
-            "true_damage": fh["estimate/true_damage"][()]
-            if "estimate/true_damage" in fh else None,
-            "best_objective": fh["estimate/history/best_objective"][()]
-            if "estimate/history/best_objective" in fh else None,
-            "phase_units": fh["estimate/history/phase_units"][()]
-            if "estimate/history/phase_units" in fh else None,
-            "objective_units": _text(fh["estimate/history/best_objective"].attrs.get("units",
-                                                                                     "m^2/s^4"))
-            if "estimate/history/best_objective" in fh else "m^2/s^4",
-            "attrs": read_attrs(fh),
-        }
-    return out
 
 
 def finite_or_none(value: Any) -> float | None:
@@ -132,7 +93,7 @@ def scenario_label(metrics: dict[str, Any]) -> str:
              SPECTRUM_LABELS.get(metrics["spectrum"], metrics["spectrum"])]
     level = metrics.get("noise_level") or 0.0
     if level > 0:
-        parts.append(f"{100 * level:g} % noise (SNR {-20 * math.log10(level):.1f} dB)")
+        parts.append(f"{100 * level:g} % noise (SNR {nominal_snr_db(level):.1f} dB)")
     else:
         parts.append("no noise")
     return ", ".join(parts)
