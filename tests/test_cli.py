@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
+from cmdea import hdf5io
 from cmdea.cli import main
+from cmdea.metrics import detection_scores
 
 from .conftest import SHORT_TRACK
 
@@ -183,6 +185,7 @@ BAD_SIMULATE = [
     (["--damage", "11:0.2"], "unit 11"),
     (["--damage", "3:1.5"], "[0, 1]"),
     (["--damage", "3-0.5"], "unit:degree"),
+    (["--damage", "3:0.5,3:0.2"], "unit 3 is given twice"),
 ]
 
 
@@ -282,3 +285,109 @@ def test_console_script_exit_status(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+
+
+def _edited_file(measured, path, edit):
+    """A copy of ``measured`` changed by ``edit(fh)``."""
+    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in src:
+            src.copy(src[name], dst, name=name)
+        edit(dst)
+    return path
+
+
+def _replace(name, data):
+    def edit(fh):
+        attrs = dict(fh[name].attrs)
+        del fh[name]
+        fh[name] = data(attrs)
+        fh[name].attrs.update(attrs)
+
+    return edit
+
+
+def test_bad_measured_files_name_the_data(workdir, measured, capsys, tmp_path):
+    d, cfg = workdir
+    with h5py.File(measured, "r") as fh:
+        acc = fh["signal/wheel_acceleration"][()]
+        position = fh["signal/position_m"][()]
+    cases = [
+        (_replace("signal/wheel_acceleration", lambda a: acc[: acc.size // 2]),
+         "/signal/wheel_acceleration has"),
+        (_replace("signal/position_m", lambda a: position + 0.5), "/signal/position_m"),
+        (_replace("track/damage", lambda a: np.zeros(3)), "/track/damage"),
+        (lambda fh: fh.attrs.__setitem__("speed_kmh", -3.0), "speed_kmh"),
+    ]
+    out = tmp_path / "out.h5"
+    for i, (edit, field) in enumerate(cases):
+        bad = _edited_file(measured, tmp_path / f"bad{i}.h5", edit)
+        assert main(["estimate", str(bad), "--config", str(cfg), "-o", str(out)]) == 2, field
+        err = capsys.readouterr().err.strip()
+        assert field in err and str(bad) in err and len(err.splitlines()) == 1, (field, err)
+        assert not out.exists()
+
+
+def test_bad_estimate_options(workdir, measured, capsys, tmp_path):
+    d, cfg = workdir
+    not_an_estimate = tmp_path / "irr.h5"
+    assert main(["irregularity", "--config", str(cfg), "-o", str(not_an_estimate)]) == 0
+    out = tmp_path / "out.h5"
+    cases = [
+        (["--threshold", "1.5"], "--threshold"),
+        (["--start", str(not_an_estimate)], "--start"),  # the improved method starts from none
+        (["--method", "refined", "--start", str(not_an_estimate)], "/estimate/damage"),
+        (["--method", "refined", "--start", str(tmp_path / "none.h5")], "--start"),
+    ]
+    for args, field in cases:
+        assert main(["estimate", str(measured), "--config", str(cfg), *args,
+                     "-o", str(out)]) == 2, args
+        err = capsys.readouterr().err.strip()
+        assert field in err and len(err.splitlines()) == 1, (args, err)
+        assert not out.exists()
+
+
+def test_estimate_scores_use_the_detection_threshold(workdir, measured, tmp_path):
+    d, cfg = workdir
+    out = tmp_path / "est.h5"
+    assert main(["estimate", str(measured), "--config", str(cfg), "--generations", "2",
+                 "--threshold", "0.6", "--quiet", "-o", str(out)]) == 0
+    est = hdf5io.read_estimate(out)
+    expected = detection_scores(est["true_damage"], est["damage"], 0.6)
+    assert (est["attrs"]["precision"], est["attrs"]["recall"]) == expected
+
+
+def test_noise_keeps_the_source_and_its_clean_signal(workdir, measured, tmp_path):
+    noisy = tmp_path / "noisy.h5"
+    assert main(["noise", str(measured), "--level", "0.05", "--seed", "2", "-o", str(noisy)]) == 0
+    source, copy = hdf5io.read_measured(measured), hdf5io.read_measured(noisy)
+    np.testing.assert_array_equal(copy["signal/wheel_acceleration_clean"],
+                                  source["signal/wheel_acceleration"])
+    for name in ("signal/position_m", "signal/time_s", "track/damage", "irregularity/z_m"):
+        np.testing.assert_array_equal(copy[name], source[name])
+    assert copy["attrs"]["noise_level"] == 0.05 and copy["attrs"]["noise_seed"] == 2
+    assert copy["sampling_rate_hz"] == source["sampling_rate_hz"]
+    with h5py.File(noisy, "r") as fh:
+        assert _every_dataset_has_units(fh) == []
+
+
+def test_effect_index_file_round_trip(workdir, tmp_path):
+    d, cfg = workdir
+    out = tmp_path / "effect.h5"
+    assert main(["effect-index", "--config", str(cfg), "--unit", "6", "-o", str(out)]) == 0
+    effect = hdf5io.read_effect_index(out)
+    assert effect["index"].shape == (5,) and list(effect["preceding_unit"]) == [1, 2, 3, 4, 5]
+    assert effect["attrs"]["unit"] == 6 and effect["index_units"] == "m^2/s^4"
+    assert effect["position_m"].shape == effect["acceleration_damaged"].shape
+
+
+def test_atomic_path_leaves_nothing_on_failure(tmp_path):
+    target = tmp_path / "sub" / "t.txt"
+    with pytest.raises(RuntimeError), hdf5io.atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("stop")
+    assert list((tmp_path / "sub").iterdir()) == []
+    with hdf5io.atomic_path(target) as tmp:
+        tmp.write_text("whole")
+    assert target.read_text() == "whole" and len(list((tmp_path / "sub").iterdir())) == 1

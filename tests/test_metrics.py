@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
-from cmdea.metrics import detection_scores, error_E, max_abs_error, rms_error, summarize
+from cmdea.metrics import (
+    DETECTION_THRESHOLD,
+    detection_scores,
+    error_E,
+    max_abs_error,
+    rms_error,
+    summarize,
+)
 
 
 def paper_damage() -> np.ndarray:
@@ -94,3 +104,9 @@ def test_shape_mismatch_raises(function) -> None:
 def test_empty_input_raises() -> None:
     with pytest.raises(ValueError, match="empty"):
         error_E(np.zeros(0), np.zeros(0))
+
+
+def test_detection_threshold_is_the_workflow_default() -> None:
+    """cmdea estimate's default threshold is the workflow's detection_threshold."""
+    config = yaml.safe_load((Path(__file__).parents[1] / "config" / "config.yaml").read_text())
+    assert config["detection_threshold"] == DETECTION_THRESHOLD

@@ -6,6 +6,7 @@ Only the command line and the workflow read files; the physics receives the data
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -96,11 +97,8 @@ def _positive(v: dict, section: str, key: str, integer: bool = False, zero_ok: b
     return int(value) if integer else float(value)
 
 
-def model_parameters(config: dict) -> ModelParameters:
-    """Validate a configuration and build the physics' parameter objects."""
-    v = values(config)
-    pos = lambda s, k, **kw: _positive(v, s, k, **kw)  # noqa: E731
-    vp = VehicleParameters(
+def _vehicle_parameters(pos: Callable[..., Any]) -> VehicleParameters:
+    return VehicleParameters(
         car_body_mass=pos("vehicle", "car_body_mass"),
         bogie_mass=pos("vehicle", "bogie_mass"),
         wheelset_mass=pos("vehicle", "wheelset_mass"),
@@ -115,6 +113,9 @@ def model_parameters(config: dict) -> ModelParameters:
         half_bogie_pivot_distance=pos("vehicle", "half_bogie_pivot_distance"),
         wheel_radius=pos("vehicle", "wheel_radius"),
     )
+
+
+def _track_parameters(pos: Callable[..., Any]) -> TrackParameters:
     units_per_slab = pos("ca_mortar", "units_per_slab", integer=True)
     slab_length = pos("slab", "length")
     unit_length = pos("ca_mortar", "unit_length")
@@ -127,7 +128,7 @@ def model_parameters(config: dict) -> ModelParameters:
     pads_per_slab = slab_length / pad_spacing
     if abs(pads_per_slab - round(pads_per_slab)) > 1e-9:
         raise ConfigError("rail_pad.spacing: a slab must hold a whole number of pad bays")
-    tp = TrackParameters(
+    return TrackParameters(
         rail_youngs_modulus=pos("rail", "youngs_modulus"),
         rail_second_moment=pos("rail", "second_moment_of_area"),
         rail_mass_per_length=pos("rail", "mass_per_length"),
@@ -152,12 +153,24 @@ def model_parameters(config: dict) -> ModelParameters:
         subgrade_stiffness_per_length=pos("subgrade", "stiffness_per_length"),
         subgrade_damping_per_length=pos("subgrade", "damping_per_length", zero_ok=True),
     )
+
+
+def _geometry(pos: Callable[..., Any], track: TrackParameters) -> TrackGeometry:
     slabs = pos("geometry", "slabs", integer=True)
     before = pos("geometry", "known_slabs_before", integer=True, zero_ok=True)
     after = pos("geometry", "known_slabs_after", integer=True, zero_ok=True)
     if before + after >= slabs:
         raise ConfigError("geometry.slabs: must exceed known_slabs_before + known_slabs_after")
-    geometry = TrackGeometry(slabs, before, after, units_per_slab, slab_length)
+    return TrackGeometry(slabs, before, after, track.units_per_slab, track.slab_length)
+
+
+def model_parameters(config: dict) -> ModelParameters:
+    """Validate a configuration and build the physics' parameter objects."""
+    v = values(config)
+    pos = lambda s, k, **kw: _positive(v, s, k, **kw)  # noqa: E731
+    vp = _vehicle_parameters(pos)
+    tp = _track_parameters(pos)
+    geometry = _geometry(pos, tp)
     ip = IntegrationParameters(
         sampling_rate=pos("integration", "sampling_rate"),
         substeps_per_sample=pos("integration", "substeps_per_sample", integer=True),
