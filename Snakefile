@@ -8,8 +8,9 @@
 #   snakemake --cores 2 --configfile config/ci.yaml      # the short CI study
 #   snakemake --report results/report.html               # every figure with its caption
 #
-# A --configfile replaces config/config.yaml as a whole (it must be complete, the schema names
-# what is missing); --config key=value changes single entries of either.
+# A --configfile is laid over config/config.yaml (it holds only what differs; a scenario grid
+# it gives replaces the default one), --config key=value changes single entries; the result
+# is checked against workflow/schemas/config.schema.yaml.
 
 from snakemake.utils import min_version, validate
 

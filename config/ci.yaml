@@ -1,12 +1,12 @@
 # The CI study: the short track of config/ci-model.yaml (20 estimated units), few scenarios,
-# GA seeds and generations, so that .ci/run takes a few minutes on 2 cores. A complete
-# configuration (a --configfile replaces config/config.yaml); checked by the same schema.
+# GA seeds and generations, so that .ci/run takes a few minutes on 2 cores. Laid over
+# config/config.yaml, so it holds only what differs (seeds, detection threshold, Fig. 4, 5, 7
+# and 9 are the defaults); the merged configuration is checked by the same schema.
 #
 #   snakemake --cores 2 --configfile config/ci.yaml
 #
 # Its metrics are compared with tests/regression/ci_metrics.csv (regenerate that with
-# tests/regression/update_reference after an intended change). The paper's E values do not
-# apply to this track and are left out.
+# tests/regression/update_reference after an intended change).
 
 model_config: config/ci-model.yaml
 results: results/ci
@@ -15,16 +15,12 @@ results: results/ci
 # to the last estimated one, on 20 units.
 damage: "3:0.4,4:0.4,12:0.7,19:1"
 
-irregularity_seed: 1
-noise_seed: 1
-
 ga:
   seeds: 3
-  first_seed: 1
   generations: 30
 
-detection_threshold: 0.05
-
+# The grid replaces the paper's whole (see workflow/rules/config.smk). The paper's E values do
+# not apply to this track and are left out.
 scenarios:
   baseline:
     description: "300 km/h, China spectrum, no noise, short track"
@@ -52,7 +48,5 @@ scenarios:
     methods: [improved, refined]
 
 figures:
-  signal: baseline
   speeds: [speed360]
-  spectra: [german]
   noise: [noise5]

@@ -1,15 +1,20 @@
 """Tests of the Snakemake workflow: the config schema refuses bad configs with a message that
-names the key, the default and CI configs give a valid DAG (dry run), and the workflow's
-scripts (metrics, table, figures, regression check) work on small estimate files."""
+names the key, the default and CI configs give a valid DAG (dry run), a --configfile is laid
+over the defaults, the workflow's scripts (metrics, table, figures, regression check) work on
+small estimate files, and a run killed in the middle of an estimation resumes to the same
+metrics."""
 
 from __future__ import annotations
 
 import copy
 import csv
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -41,10 +46,67 @@ def default_config() -> dict:
     return _load(CONFIGS["default"])
 
 
+def _merged(base: dict, layer: dict) -> dict:
+    """Snakemake's merge of a --configfile over the defaults: mappings key by key, lists and
+    values replaced."""
+    out = copy.deepcopy(base)
+    for key, value in layer.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _layered(name: str) -> dict:
+    """The configuration a study runs with: config/config.yaml with the named file laid over
+    it, the scenario grid replaced whole (workflow/rules/config.smk)."""
+    base = _load(CONFIGS["default"])
+    if name == "default":
+        return base
+    layer = _load(CONFIGS[name])
+    out = _merged(base, layer)
+    if "scenarios" in layer:
+        out["scenarios"] = copy.deepcopy(layer["scenarios"])
+    return out
+
+
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_shipped_configs_are_valid(validator, name):
-    errors = list(validator.iter_errors(_load(CONFIGS[name])))
+    errors = list(validator.iter_errors(_layered(name)))
     assert not errors, [e.message for e in errors]
+
+
+def _leaves(config: dict, prefix: tuple = ()):
+    for key, value in config.items():
+        if isinstance(value, dict):
+            yield from _leaves(value, (*prefix, key))
+        else:
+            yield (*prefix, key), value
+
+
+def test_ci_config_holds_only_what_differs(default_config):
+    """config/ci.yaml restates no default: every value outside its own scenario grid differs
+    from config/config.yaml's."""
+    ci = _load(CONFIGS["ci"])
+    for path, value in _leaves({k: v for k, v in ci.items() if k != "scenarios"}):
+        node = default_config
+        for key in path:
+            node = node.get(key, _DELETE) if isinstance(node, dict) else _DELETE
+        assert node != value, f"config/ci.yaml restates {'.'.join(path)} = {value!r}"
+
+
+def test_schema_names_are_the_package_names():
+    """The methods and spectra the schema accepts are the package's (cmdea.estimation.METHODS,
+    cmdea.irregularity.SPECTRA); the workflow's wildcards take them from there too."""
+    from cmdea.estimation import METHODS
+    from cmdea.irregularity import SPECTRA
+
+    schema = _load(SCHEMA)
+    defs = schema["$defs"]
+    assert sorted(defs["method"]["enum"]) == sorted(METHODS)
+    assert sorted(defs["paper_E"]["properties"]) == sorted(METHODS)
+    assert sorted(defs["scenario"]["properties"]["spectrum"]["enum"]) == sorted(SPECTRA)
 
 
 def _set(config: dict, path: tuple, value) -> dict:
@@ -110,6 +172,21 @@ def test_dry_run_succeeds(name):
     args = [] if name == "default" else ["--configfile", str(CONFIGS[name].relative_to(ROOT))]
     result = _snakemake(*args)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+
+
+def test_configfile_is_laid_over_the_defaults():
+    """The CI study runs its own four scenarios (not the paper's eight as well) with the
+    defaults it does not restate (noise seed, detection threshold, Fig. 4 scenario), and
+    --config still changes one scenario of its grid."""
+    result = _snakemake("--configfile", "config/ci.yaml", "--printshellcmds",
+                        "--config", "scenarios={noise5: {noise_level: 0.07}}")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert "results/ci/estimate/noise5/refined_seed3.h5" in output
+    assert "results/ci/figures/fig4.png" in output
+    assert "--level 0.07 --seed 1" in output and "--threshold 0.05" in output
+    assert "speed250" not in output and "noise10" not in output
+    assert "results/estimate/" not in output
 
 
 def test_dry_run_refuses_negative_speed_naming_the_key():
@@ -292,3 +369,104 @@ def test_committed_reference_matches_the_ci_config():
     ci = _load(CONFIGS["ci"])
     expected = {(name, m) for name, s in ci["scenarios"].items() for m in s["methods"]}
     assert {(r[0], r[1]) for r in rows[1:]} == expected
+
+
+# ------------------------------------------------------------ a run killed mid-estimation
+# One scenario, one method, one GA seed on the CI short track: a few seconds of estimation.
+TINY = {
+    "model_config": "config/ci-model.yaml",
+    "results": "results",
+    "damage": "3:0.4,12:0.7",
+    "ga": {"seeds": 1, "generations": 8},
+    "scenarios": {"baseline": {"speed_kmh": 300, "spectrum": "china", "noise_level": 0.0,
+                               "methods": ["improved"]}},
+    "figures": {"signal": None, "speeds": [], "spectra": [], "noise": []},
+}
+TINY_ESTIMATE = Path("results/estimate/baseline/improved_seed1.h5")
+TINY_TABLE = Path("results/summary/metrics.csv")
+
+
+def _tiny_workflow(directory: Path) -> Path:
+    """A copy of the workflow (Snakefile, rules, scripts, configs, default profile) with the
+    tiny study as its --configfile."""
+    if shutil.which("snakemake") is None:
+        pytest.skip("snakemake is not installed (pip install -e '.[workflow]')")
+    directory.mkdir()
+    shutil.copy(ROOT / "Snakefile", directory)
+    for sub in ("workflow", "config", "profiles"):
+        shutil.copytree(ROOT / sub, directory / sub,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    (directory / "tiny.yaml").write_text(yaml.safe_dump(TINY))
+    return directory
+
+
+def _run_tiny(directory: Path, **kwargs) -> subprocess.Popen:
+    # the default profile (picked up from the copy) sets --rerun-incomplete
+    return subprocess.Popen(["snakemake", "--cores", "1", "--configfile", "tiny.yaml",
+                             str(TINY_TABLE)], cwd=directory, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def _estimation_pids(directory: Path) -> list[int]:
+    """Processes running `cmdea estimate` for the tiny study in ``directory``."""
+    pids = []
+    for proc in Path("/proc").iterdir():
+        try:
+            argv = (proc / "cmdline").read_bytes().split(b"\0")
+            cwd = os.readlink(proc / "cwd")
+        except (OSError, ValueError):
+            continue
+        words = [a.decode(errors="replace") for a in argv]
+        if cwd == str(directory) and "estimate" in words and any("cmdea" in w for w in words):
+            pids.append(int(proc.name))
+    return pids
+
+
+def _table_without_times(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return [{k: v for k, v in row.items() if k != "wall_time_s"}
+                for row in csv.DictReader(fh)]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_table(tmp_path_factory) -> list[dict]:
+    directory = _tiny_workflow(tmp_path_factory.mktemp("uninterrupted") / "wf")
+    run = _run_tiny(directory)
+    _, err = run.communicate(timeout=600)
+    assert run.returncode == 0, err[-3000:]
+    return _table_without_times(directory / TINY_TABLE)
+
+
+@pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs /proc (Linux)")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninterrupted_table,
+                                                               signum):
+    """Snakemake and its jobs (one process group) are killed while `cmdea estimate` runs; the
+    estimate is not there, nothing half-written is, and the rerun ends with the metrics of
+    the uninterrupted run."""
+    directory = _tiny_workflow(tmp_path / "wf")
+    run = _run_tiny(directory, start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not _estimation_pids(directory):
+        assert run.poll() is None, f"the run ended before its estimation: {run.stderr.read()}"
+        assert time.monotonic() < deadline, "no estimation started"
+        time.sleep(0.05)
+    time.sleep(1.0)  # into the estimation (its start-up alone takes longer)
+    assert not (directory / TINY_ESTIMATE).exists(), "the estimation ended before the kill"
+    os.killpg(run.pid, signum)
+    run.communicate(timeout=120)
+    deadline = time.monotonic() + 30
+    while _estimation_pids(directory):
+        assert time.monotonic() < deadline, "the estimation outlived the kill"
+        time.sleep(0.1)
+
+    results = directory / "results"
+    assert not (directory / TINY_ESTIMATE).exists()
+    assert not (directory / TINY_TABLE).exists()
+    assert not [p for p in results.rglob("*") if p.name.endswith(".tmp")]
+
+    rerun = _run_tiny(directory)
+    _, err = rerun.communicate(timeout=600)
+    assert rerun.returncode == 0, err[-3000:]
+    assert _table_without_times(directory / TINY_TABLE) == uninterrupted_table
+    assert not [p for p in results.rglob("*") if p.name.endswith(".tmp")]

@@ -1,10 +1,14 @@
 # Scenario grid, seeds, file names and the list of the paper's figures, from the validated
 # config. Every other rule file uses the names defined here.
 
+import ast
 import re
 from pathlib import Path
 
 from snakemake.exceptions import WorkflowError
+
+from cmdea.estimation import METHODS
+from cmdea.irregularity import SPECTRA
 
 RESULTS = config["results"].rstrip("/")
 SCENARIOS = config["scenarios"]
@@ -15,8 +19,12 @@ DEFAULT_MODEL = "config/model.yaml"
 GA_SEEDS = list(
     range(config["ga"]["first_seed"], config["ga"]["first_seed"] + config["ga"]["seeds"])
 )
-# The paper's CMDEA first, then ours, then the paper's baseline GA.
-METHOD_ORDER = ("improved", "refined", "regular")
+# Rows and figures: the paper's CMDEA first, then ours, then the paper's baseline GA; a method
+# the package adds later comes last.
+_ROW_ORDER = ("improved", "refined", "regular")
+METHOD_ORDER = tuple(
+    sorted(METHODS, key=lambda m: _ROW_ORDER.index(m) if m in _ROW_ORDER else len(_ROW_ORDER))
+)
 SCRIPTS = Path(workflow.basedir) / "workflow" / "scripts"
 
 
@@ -28,9 +36,48 @@ def _alternatives(names) -> str:
 
 wildcard_constraints:
     scenario=_alternatives(SCENARIOS),
-    method="improved|regular|refined",
-    spectrum="china|german-low|german-high|none",
+    method=_alternatives(METHODS),
+    spectrum=_alternatives(SPECTRA),
     seed=r"\d+",
+
+
+# ------------------------------------------------------------------------------ script inputs
+def _helper_modules(script: Path, seen: set[Path] | None = None) -> set[Path]:
+    """The modules of workflow/scripts/ that ``script`` imports, directly or through another."""
+    seen = set() if seen is None else seen
+    for node in ast.walk(ast.parse(script.read_text(), str(script))):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names = [node.module]
+        else:
+            continue
+        for name in names:
+            helper = SCRIPTS / f"{name.split('.')[0]}.py"
+            if helper.is_file() and helper not in seen:
+                seen.add(helper)
+                _helper_modules(helper, seen)
+    return seen
+
+
+def script_inputs(name: str) -> dict:
+    """A script and the helper modules it imports, as rule inputs: editing either reruns the
+    jobs that ran it (the cmdea package itself is not tracked, see the README)."""
+    script = SCRIPTS / name
+    return {"script": str(script), "helpers": sorted(map(str, _helper_modules(script)))}
+
+
+# ---------------------------------------------------------------------------------- resources
+# Per job, for a scheduler (mem_mb: MB, runtime: minutes); each cmdea job runs on one core.
+# Sized from the benchmark files (results/benchmarks/) of the paper's study, 100 estimated
+# units (the CI study's jobs are smaller): see the README, "Resources".
+RESOURCES = {
+    "irregularity": {"mem_mb": 1000, "runtime": 5},
+    "simulate": {"mem_mb": 1000, "runtime": 5},
+    "noise": {"mem_mb": 1000, "runtime": 5},
+    "effect_index": {"mem_mb": 1000, "runtime": 10},
+    "estimate": {"mem_mb": 1000, "runtime": 20},
+}
 
 
 # ---------------------------------------------------------------------- checks beyond the schema
@@ -142,7 +189,7 @@ def estimate_inputs(wildcards) -> dict:
 
 def metrics_inputs(wildcards) -> dict:
     out = {"estimates": estimate_files(wildcards.scenario, wildcards.method),
-           "script": str(SCRIPTS / "metrics.py")}
+           **script_inputs("metrics.py")}
     if starts_from_improved(wildcards.scenario, wildcards.method):
         out["starts"] = estimate_files(wildcards.scenario, "improved")
     return out

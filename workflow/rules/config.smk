@@ -1,11 +1,46 @@
-# The configuration: config/config.yaml unless a --configfile replaces it, the entries given
-# with --config merged in, then checked against the schema before any job runs.
+# The configuration: config/config.yaml, every --configfile laid over it, the entries given
+# with --config over those, and the result checked against the schema before any job runs.
+#
+# Snakemake merges the layers (mappings key by key, lists and values replaced), with one
+# exception made here: `scenarios` is the study's grid, so a --configfile that gives it gives
+# the whole grid (config/ci.yaml has four scenarios of its own, not the paper's eight plus its
+# four); --config entries still merge into the grid, scenario by scenario.
+
+import copy
+from collections.abc import Mapping
 
 import yaml
+from snakemake.common.configfile import load_configfile
+from snakemake.utils import update_config
 
-if not workflow.overwrite_configfiles:
 
-    configfile: "config/config.yaml"
+configfile: "config/config.yaml"
+
+
+# Keys whose value a --configfile replaces instead of merging into.
+REPLACED_BY_A_LAYER = ("scenarios",)
+
+
+def _replace_whole(config: dict) -> None:
+    """Give each key of REPLACED_BY_A_LAYER the value of the last --configfile that has it,
+    with the --config entries merged in."""
+    for key in REPLACED_BY_A_LAYER:
+        value = None
+        for path in workflow.overwrite_configfiles:
+            layer = load_configfile(path)
+            if key in layer:
+                value = copy.deepcopy(layer[key])
+        if value is None:
+            continue
+        given = workflow.config_settings.config.get(key)
+        if isinstance(value, dict) and isinstance(given, Mapping):
+            update_config(value, given)
+        elif given is not None:
+            value = given
+        config[key] = value
+
+
+_replace_whole(config)
 
 
 def _numbers_from_text(instance, schema: dict, defs: dict):

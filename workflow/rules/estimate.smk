@@ -11,6 +11,8 @@ rule estimate:
         f"{RESULTS}/estimate/{{scenario}}/{{method}}_seed{{seed}}.h5",
     log:
         f"{RESULTS}/logs/estimate/{{scenario}}/{{method}}_seed{{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/estimate/{{scenario}}/{{method}}_seed{{seed}}.tsv"
     params:
         generations=(
             f"--generations {config['ga']['generations']}"
@@ -19,6 +21,9 @@ rule estimate:
         ),
         start=lambda w, input: f"--start {input.start}" if "start" in input.keys() else "",
     threads: 1
+    resources:
+        mem_mb=RESOURCES["estimate"]["mem_mb"],
+        runtime=RESOURCES["estimate"]["runtime"],
     shell:
         "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
         " --seed {wildcards.seed} {params.generations} {params.start} --quiet -o {output}"

@@ -6,7 +6,7 @@ rule fig4_signal:
     """Paper Fig. 4: the simulated ('measured') front-wheel acceleration."""
     input:
         measured=f"{RESULTS}/simulate/{config['figures']['signal']}.h5",
-        script=SCRIPTS / "plot_signal.py",
+        **script_inputs("plot_signal.py"),
     output:
         png=report(
             f"{RESULTS}/figures/fig4.png",
@@ -28,7 +28,7 @@ rule fig5_effect_index:
     """Paper Fig. 5: effect index of one disengaged unit on its preceding units."""
     input:
         effect=f"{RESULTS}/effect/{config['figures']['signal']}.h5",
-        script=SCRIPTS / "plot_effect_index.py",
+        **script_inputs("plot_effect_index.py"),
     output:
         png=report(
             f"{RESULTS}/figures/fig5.png",
@@ -47,7 +47,7 @@ rule fig7a_convergence:
     """Paper Fig. 7a: best objective per generation in the phases of the damaged units."""
     input:
         unpack(lambda w: median_inputs([CONVERGENCE_FIGURES[w.figure]])),
-        script=SCRIPTS / "plot_convergence.py",
+        **script_inputs("plot_convergence.py"),
     output:
         png=report(
             f"{RESULTS}/figures/{{figure}}.png",
@@ -76,7 +76,7 @@ rule estimate_figure:
                 [(n, ESTIMATE_FIGURES[w.figure][1]) for n in ESTIMATE_FIGURES[w.figure][0]]
             )
         ),
-        script=SCRIPTS / "plot_estimates.py",
+        **script_inputs("plot_estimates.py"),
     output:
         png=report(
             f"{RESULTS}/figures/{{figure}}.png",
@@ -100,7 +100,7 @@ rule scenario_figure:
     """Estimated against actual degree per unit of one scenario and method."""
     input:
         unpack(lambda w: median_inputs([(w.scenario, w.method)])),
-        script=SCRIPTS / "plot_estimates.py",
+        **script_inputs("plot_estimates.py"),
     output:
         report(
             f"{RESULTS}/figures/scenarios/{{scenario}}_{{method}}.png",

@@ -12,6 +12,12 @@ rule irregularity:
         f"{RESULTS}/irregularity/{{spectrum}}_seed{{seed}}.h5",
     log:
         f"{RESULTS}/logs/irregularity/{{spectrum}}_seed{{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/irregularity/{{spectrum}}_seed{{seed}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["irregularity"]["mem_mb"],
+        runtime=RESOURCES["irregularity"]["runtime"],
     shell:
         "cmdea irregularity --config {input.model} --spectrum {wildcards.spectrum}"
         " --seed {wildcards.seed} -o {output} > {log} 2>&1"
@@ -28,6 +34,12 @@ rule simulate:
         f"{RESULTS}/simulate/{{scenario}}.h5",
     log:
         f"{RESULTS}/logs/simulate/{{scenario}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/simulate/{{scenario}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["simulate"]["mem_mb"],
+        runtime=RESOURCES["simulate"]["runtime"],
     params:
         speed=scenario_value("speed_kmh"),
         damage=lambda w: damage_spec(w.scenario),
@@ -46,6 +58,12 @@ rule noise:
         f"{RESULTS}/noise/{{scenario}}.h5",
     log:
         f"{RESULTS}/logs/noise/{{scenario}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/noise/{{scenario}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["noise"]["mem_mb"],
+        runtime=RESOURCES["noise"]["runtime"],
     params:
         level=scenario_value("noise_level"),
         seed=config["noise_seed"],
@@ -64,6 +82,12 @@ rule effect_index:
         f"{RESULTS}/effect/{{scenario}}.h5",
     log:
         f"{RESULTS}/logs/effect_index/{{scenario}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/effect_index/{{scenario}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["effect_index"]["mem_mb"],
+        runtime=RESOURCES["effect_index"]["runtime"],
     params:
         speed=scenario_value("speed_kmh"),
         spectrum=scenario_value("spectrum"),

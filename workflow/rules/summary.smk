@@ -6,7 +6,7 @@ rule summary:
     """results/summary/metrics.csv and the same as a Markdown table."""
     input:
         metrics=[metrics_file(n, m) for n in SCENARIOS for m in methods_of(n)],
-        script=SCRIPTS / "summarize.py",
+        **script_inputs("summarize.py"),
     output:
         csv=report(
             f"{RESULTS}/summary/metrics.csv",
