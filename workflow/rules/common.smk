@@ -61,8 +61,8 @@ def _helper_modules(script: Path, seen: set[Path] | None = None) -> set[Path]:
 
 
 def script_inputs(name: str) -> dict:
-    """A script and the helper modules it imports, as rule inputs: editing either reruns the
-    jobs that ran it (the cmdea package itself is not tracked, see the README)."""
+    """A script and the helper modules it imports, as inputs of the jobs that run it, so that
+    editing either reruns them (the cmdea package itself is not tracked, see the README)."""
     script = SCRIPTS / name
     return {"script": str(script), "helpers": sorted(map(str, _helper_modules(script)))}
 
