@@ -402,8 +402,8 @@ def _tiny_workflow(directory: Path) -> Path:
 
 def _run_tiny(directory: Path, **kwargs) -> subprocess.Popen:
     # the default profile (picked up from the copy) sets --rerun-incomplete
-    return subprocess.Popen(["snakemake", "--cores", "1", "--configfile", "tiny.yaml",
-                             str(TINY_TABLE)], cwd=directory, stdout=subprocess.DEVNULL,
+    return subprocess.Popen(["snakemake", str(TINY_TABLE), "--cores", "1", "--configfile",
+                             "tiny.yaml"], cwd=directory, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, **kwargs)
 
 
