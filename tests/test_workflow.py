@@ -361,6 +361,34 @@ def test_check_metrics_against_the_paper(tmp_path):
     assert "baseline/regular: E" not in result.stdout  # the regular GA is reported, not bound
 
 
+def _check(*tables: Path, paper: bool = False) -> subprocess.CompletedProcess:
+    args = [sys.executable, str(ROOT / "tests/regression/check_metrics.py"), *map(str, tables)]
+    return subprocess.run(args + (["--paper"] if paper else []), capture_output=True, text=True,
+                          timeout=60)
+
+
+@pytest.mark.parametrize(("new_E", "status"), [("1.3e-6", 0), ("2.0e-6", 1), ("2.0e-4", 1)])
+def test_check_metrics_is_relative_per_row(tmp_path, new_E, status):
+    """A refined row with E = 1e-6 may not get twice, let alone 200 times, worse (the former
+    bound, 1.25 E + 2e-4, passed both)."""
+    ref = _table(tmp_path / "ref.csv", ["baseline,refined,1.0e-6,8.1e-4,1.0e-4,1,1,10"])
+    new = _table(tmp_path / "new.csv", [f"baseline,refined,{new_E},8.1e-4,1.0e-4,1,1,10"])
+    assert _check(ref, new).returncode == status
+
+
+def test_check_metrics_paper_gates_the_refined_estimator_only(tmp_path):
+    rows = ["baseline,improved,1.0e-3,8.1e-4,0.05,1,1,10",
+            "baseline,regular,3.0e-3,2.1e-3,0.1,1,1,10"]
+    meets = _check(_table(tmp_path / "a.csv", [*rows, "baseline,refined,1e-6,8.1e-4,0,1,1,9"]),
+                   paper=True)
+    assert meets.returncode == 0, meets.stdout
+    assert "baseline/improved (the paper's method, not gated): E = 1.0000e-03 misses" \
+        in meets.stdout
+    misses = _check(_table(tmp_path / "b.csv", [*rows, "baseline,refined,1e-3,8.1e-4,0,1,1,9"]),
+                    paper=True)
+    assert misses.returncode == 1 and "WORSE baseline/refined: E" in misses.stdout
+
+
 def test_committed_reference_matches_the_ci_config():
     """The reference holds one row per scenario and method of config/ci.yaml."""
     with open(ROOT / "tests" / "regression" / "ci_metrics.csv", newline="") as fh:
