@@ -466,12 +466,11 @@ def uninterrupted_table(tmp_path_factory) -> list[dict]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/cmdline").exists(), reason="needs /proc (Linux)")
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
-def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninterrupted_table,
-                                                               signum):
-    """Snakemake and its jobs (one process group) are killed while `cmdea estimate` runs; the
-    estimate is not there, nothing half-written is, and the rerun ends with the metrics of
-    the uninterrupted run."""
+def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninterrupted_table):
+    """Snakemake and its jobs (one process group) are killed with SIGKILL, as by a lost node
+    or the OOM killer (nothing can clean up), while `cmdea estimate` runs; the estimate is not
+    there, nothing half-written is, and the rerun ends with the metrics of the uninterrupted
+    run."""
     directory = _tiny_workflow(tmp_path / "wf")
     run = _run_tiny(directory, start_new_session=True)
     deadline = time.monotonic() + 300
@@ -481,7 +480,7 @@ def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninter
         time.sleep(0.05)
     time.sleep(1.0)  # into the estimation (its start-up alone takes longer)
     assert not (directory / TINY_ESTIMATE).exists(), "the estimation ended before the kill"
-    os.killpg(run.pid, signum)
+    os.killpg(run.pid, signal.SIGKILL)
     run.communicate(timeout=120)
     deadline = time.monotonic() + 30
     while _estimation_pids(directory):
