@@ -469,8 +469,8 @@ def uninterrupted_table(tmp_path_factory) -> list[dict]:
 def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninterrupted_table):
     """Snakemake and its jobs (one process group) are killed with SIGKILL, as by a lost node
     or the OOM killer (nothing can clean up), while `cmdea estimate` runs; the estimate is not
-    there, nothing half-written is, and the rerun ends with the metrics of the uninterrupted
-    run."""
+    there, nothing half-written is, and after `snakemake --unlock` the rerun ends with the
+    metrics of the uninterrupted run."""
     directory = _tiny_workflow(tmp_path / "wf")
     run = _run_tiny(directory, start_new_session=True)
     deadline = time.monotonic() + 300
@@ -492,6 +492,10 @@ def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninter
     assert not (directory / TINY_TABLE).exists()
     assert not [p for p in results.rglob("*") if p.name.endswith(".tmp")]
 
+    # what the README says to do after a hard kill: remove the lock the killed run left, rerun
+    unlock = subprocess.run(["snakemake", "--unlock", "--configfile", "tiny.yaml"],
+                            cwd=directory, capture_output=True, text=True, timeout=300)
+    assert unlock.returncode == 0, unlock.stderr[-3000:]
     rerun = _run_tiny(directory)
     _, err = rerun.communicate(timeout=600)
     assert rerun.returncode == 0, err[-3000:]
