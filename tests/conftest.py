@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from cmdea.config import load_config, model_parameters
 from cmdea.model import CoupledModel
+
+# One BLAS thread, as the cmdea command uses: the modal couplings are small products for which
+# a second thread costs more than it gives, and the suite runs on 2 cores.
+threadpool_limits(1)
 
 SHORT_TRACK = {"geometry": {"slabs": 6, "known_slabs_before": 4, "known_slabs_after": 1}}
 
