@@ -179,6 +179,14 @@ def sample_profile(
         return x, np.zeros(n_points)
 
     n_fft = _fft_length(spectrum, n_points, spacing_m)
+    power = _line_power(lambda f: _cumulative_power(spectrum, f), n_fft, spacing_m)
+    return x, _random_phase_record(power, n_fft, n_points, rng)
+
+
+def _line_power(cumulative, n_fft: int, spacing_m: float) -> np.ndarray:
+    """a_k^2 / 2 (m^2) of the lines k = 1 .. n_fft // 2: the integral of G over each line's
+    frequency cell [(k - 1/2) df, (k + 1/2) df], df = 1 / (n_fft spacing_m), from the
+    spectrum's cumulative power ``cumulative(f)`` (m^2)."""
     n_lines = n_fft // 2  # lines k = 1 .. n_fft // 2 (the last is Nyquist when n_fft is even)
     df = 1.0 / (n_fft * spacing_m)
     k = np.arange(1, n_lines + 1)
@@ -186,9 +194,15 @@ def sample_profile(
     if n_fft % 2 == 0:
         upper[-1] = n_lines * df  # the Nyquist line's cell ends at the Nyquist frequency
     edges = np.concatenate(([0.5 * df], upper))
-    power = np.diff(_cumulative_power(spectrum, edges))  # a_k^2 / 2, m^2
-    amplitude = np.sqrt(2.0 * np.clip(power, 0.0, None))
+    return np.diff(cumulative(edges))
 
+
+def _random_phase_record(
+    power: np.ndarray, n_fft: int, n_points: int, rng: np.random.Generator
+) -> np.ndarray:
+    """First n_points of the inverse FFT of lines of power ``power`` with uniform phases."""
+    n_lines = n_fft // 2
+    amplitude = np.sqrt(2.0 * np.clip(power, 0.0, None))
     phase = rng.uniform(0.0, 2.0 * math.pi, size=n_lines)
     spectrum_x = np.zeros(n_fft // 2 + 1, dtype=complex)
     spectrum_x[1:] = 0.5 * n_fft * amplitude * np.exp(1j * phase)
@@ -197,4 +211,130 @@ def sample_profile(
         # that the other lines get from their conjugate partners.
         spectrum_x[-1] = n_fft * amplitude[-1] * math.cos(phase[-1])
     z = np.fft.irfft(spectrum_x, n=n_fft)[:n_points]
-    return x, np.ascontiguousarray(z)
+    return np.ascontiguousarray(z)
+
+
+# --- Short-wavelength rail roughness (below the 2 m where the China spectrum stops) ---------
+#
+# One-third octave band levels L_k in dB re 1 um of the rail roughness, at the nominal band
+# wavelengths 2 m ... 1 cm (base-10 bands: centre 10^(k/10) 1/m, k = -3 .. 20). Source:
+# Commission Directive (EU) 2015/996 (CNOSSOS-EU), Appendix II-G, Table G-1 "rail roughness":
+# * "iso3095": column "EN ISO 3095:2013 (well maintained and very smooth)": the limit of
+#   ISO 3095:2013 Figure 2 (40 cm to 0.315 cm, 17.1 to -11.0 dB; also the TSI Noise limit),
+#   which CNOSSOS-EU continues flat at 17.1 dB from 40 cm up to 2 m;
+# * "cnossos-average": column "average network (normally maintained smooth)".
+ROUGHNESS_SPECTRA: tuple[str, ...] = ("iso3095", "cnossos-average")
+_ROUGHNESS_BAND_K = np.arange(-3, 21)  # 2 m (k = -3) ... 1 cm (k = 20)
+_ROUGHNESS_DB = {
+    "iso3095": np.array(
+        [17.1] * 8
+        + [15.0, 13.0, 11.0, 9.0, 7.0, 4.9, 2.9, 0.9, -1.1, -3.2, -5.0, -5.6, -6.2, -6.8,
+           -7.4, -8.0]
+    ),
+    "cnossos-average": np.array(
+        [35.0, 31.0, 28.0, 25.0, 23.0, 20.0, 17.0, 13.5, 10.5, 9.0, 6.5, 5.5, 5.0, 3.5,
+         2.0, 0.1, -0.2, -0.3, -0.8, -3.0, -5.0, -7.0, -8.0, -9.0]
+    ),
+}
+# The roughness starts where the China spectrum ends (0.5 1/m, a 2 m wavelength).
+ROUGHNESS_F_MIN = 0.5
+
+
+def roughness_bands() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact base-10 one-third octave bands of the roughness table: (f_lo, f_centre, f_hi)
+    in 1/m, f_centre = 10^(k/10), edges 10^((k -+ 1/2)/10); wavelengths 2 m to 1 cm."""
+    k = _ROUGHNESS_BAND_K.astype(float)
+    return 10.0 ** ((k - 0.5) / 10.0), 10.0 ** (k / 10.0), 10.0 ** ((k + 0.5) / 10.0)
+
+
+def roughness_band_levels(spectrum: str) -> np.ndarray:
+    """The table's one-third octave band levels (dB re 1 um), one per band of
+    :func:`roughness_bands`."""
+    if spectrum not in ROUGHNESS_SPECTRA:
+        raise ValueError(f"roughness: {spectrum!r} is not one of {ROUGHNESS_SPECTRA}")
+    return _ROUGHNESS_DB[spectrum].copy()
+
+
+def _check_roughness_band(min_wavelength_m: float) -> float:
+    wl = float(min_wavelength_m)
+    lo, _, hi = roughness_bands()
+    shortest = 1.0 / hi[-1]
+    if not (math.isfinite(wl) and shortest <= wl < 1.0 / ROUGHNESS_F_MIN):
+        raise ValueError(
+            f"roughness_min_wavelength_m: {min_wavelength_m!r} must be in "
+            f"[{shortest:.4g}, {1 / ROUGHNESS_F_MIN:g}) m"
+        )
+    return wl
+
+
+def roughness_psd(spectrum: str, f: np.ndarray, min_wavelength_m: float) -> np.ndarray:
+    """One-sided PSD G(f) of the rail roughness in m^2/(1/m); f in 1/m.
+
+    Each band's mean square (1e-6 m)^2 10^(L_k / 10) is spread uniformly over the band, so
+    the band levels are reproduced exactly; G = 0 below 0.5 1/m (the China spectrum's end)
+    and above 1 / ``min_wavelength_m`` (m), the cut that stands for the wheel-rail contact
+    patch, which a point-contact model does not have (see :func:`sample_roughness`).
+    """
+    levels = roughness_band_levels(spectrum)
+    f_max = 1.0 / _check_roughness_band(min_wavelength_m)
+    lo, _, hi = roughness_bands()
+    f = np.asarray(f, dtype=float)
+    density = 1e-12 * 10.0 ** (levels / 10.0) / (hi - lo)
+    band = np.searchsorted(hi, f, side="left")
+    out = np.zeros(f.shape)
+    inside = (f >= ROUGHNESS_F_MIN) & (f <= f_max) & (band < hi.size)
+    out[inside] = density[band[inside]]
+    return out
+
+
+def _roughness_cumulative(spectrum: str, f: np.ndarray, min_wavelength_m: float) -> np.ndarray:
+    """Integral of :func:`roughness_psd` from 0 to f (m^2), exact for the piecewise density."""
+    levels = roughness_band_levels(spectrum)
+    f_max = 1.0 / _check_roughness_band(min_wavelength_m)
+    lo, _, hi = roughness_bands()
+    density = 1e-12 * 10.0 ** (levels / 10.0) / (hi - lo)
+    a = np.clip(lo, ROUGHNESS_F_MIN, f_max)
+    b = np.clip(hi, ROUGHNESS_F_MIN, f_max)
+    fc = np.clip(np.asarray(f, dtype=float), ROUGHNESS_F_MIN, f_max)[..., None]
+    return np.sum(density * np.clip(np.minimum(fc, b) - a, 0.0, None), axis=-1)
+
+
+def sample_roughness(
+    spectrum: str,
+    length_m: float,
+    spacing_m: float,
+    rng: np.random.Generator,
+    min_wavelength_m: float = 0.04,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random rail roughness profile with PSD :func:`roughness_psd` on the grid 0, spacing_m,
+    ... up to length_m (m); returns ``(x_m, z_m)``, z in m, positive downward.
+
+    Same method as :func:`sample_profile` (inverse FFT with uniform random phases, each line
+    carrying the integral of G over its cell); the record is at least 20 m (10 lines per
+    0.5 1/m). The shortest wavelength ``min_wavelength_m`` (default 0.04 m) stands for the
+    contact patch: a Hertz patch of half-length about 6 mm (0.43 m wheel, 49 kN) averages
+    out wavelengths of a few cm (the CNOSSOS-EU contact filter for a 50 kN wheel is -1 dB at
+    5 cm and -3.5 dB at 3.15 cm), and at 360 km/h 4 cm is 2.5 kHz, a quarter of the 10 kHz
+    sampling rate. The grid must resolve it for the model's cubic spline: spacing_m at most
+    min_wavelength_m / 4 (0.01 m for the default; config ``irregularity.sample_spacing``).
+    Raises ValueError naming the field for a bad spectrum, length, spacing or wavelength.
+    """
+    roughness_band_levels(spectrum)
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
+    wl = _check_roughness_band(min_wavelength_m)
+    length_m, spacing_m = float(length_m), float(spacing_m)
+    if not (math.isfinite(length_m) and length_m > 0.0):
+        raise ValueError(f"length_m: {length_m!r} must be finite and > 0 (m)")
+    if not (math.isfinite(spacing_m) and 0.0 < spacing_m <= wl / 4.0 + 1e-12):
+        raise ValueError(
+            f"irregularity.sample_spacing: {spacing_m!r} m must be in (0, {wl / 4:g}] m, a "
+            f"quarter of the shortest roughness wavelength {wl:g} m"
+        )
+    n_points = int(math.floor(length_m / spacing_m + 1e-9)) + 1
+    x = np.arange(n_points) * spacing_m
+    if abs(x[-1] - length_m) <= 1e-9 * length_m:
+        x[-1] = length_m
+    n_fft = max(n_points, math.ceil(_LINES_PER_F_MIN / (ROUGHNESS_F_MIN * spacing_m) - 1e-9))
+    power = _line_power(lambda f: _roughness_cumulative(spectrum, f, wl), n_fft, spacing_m)
+    return x, _random_phase_record(power, n_fft, n_points, rng)
