@@ -19,6 +19,7 @@ from cmdea.measurement import (
     odometer_positions,
     odometer_speed,
     recorded_profile,
+    sensor_signal,
     wavelength_cut,
 )
 from cmdea.noise import add_noise as noise_add_noise
@@ -160,3 +161,14 @@ def test_odometer_speed_and_positions():
     np.testing.assert_allclose(np.diff(xo), np.diff(x) * 1.005, rtol=1e-12)
     with pytest.raises(ValueError, match="speed_error"):
         odometer_speed(300.0, -1.0)
+
+
+def test_sensor_signal_with_noise_level_alone_is_the_papers_noise():
+    clean = np.sin(np.arange(1000) / 10.0)
+    paper = noise_add_noise(clean, 0.05, np.random.default_rng(9))
+    chain = sensor_signal(clean, FS, np.random.default_rng(9), noise_level=0.05)
+    assert chain.tobytes() == paper.tobytes()
+    filtered = sensor_signal(
+        clean, FS, np.random.default_rng(9), noise_level=0.05, noise_density=1e-3, lowpass_hz=2e3
+    )
+    assert filtered.shape == clean.shape and not np.array_equal(filtered, paper)

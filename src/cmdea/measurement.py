@@ -33,6 +33,7 @@ __all__ = [
     "odometer_positions",
     "odometer_speed",
     "recorded_profile",
+    "sensor_signal",
     "wavelength_cut",
 ]
 
@@ -104,6 +105,33 @@ def lowpass(
     x = np.asarray(signal, dtype=float)
     zi = sps.sosfilt_zi(sos) * (x[0] if x.size else 0.0)
     y, _ = sps.sosfilt(sos, x, zi=zi)
+    return y
+
+
+def sensor_signal(
+    clean: np.ndarray,
+    sampling_rate_hz: float,
+    rng: np.random.Generator,
+    noise_level: float | None = None,
+    noise_density: float | None = None,
+    lowpass_hz: float | None = None,
+    lowpass_order: int = 4,
+) -> np.ndarray:
+    """What the sensor records of the clean wheel acceleration ``clean`` (m/s^2).
+
+    In this order, each step only when its option is given: the paper's white noise at
+    ``noise_level`` x the clean RMS (:func:`cmdea.noise.add_noise`), the sensor's noise of
+    density ``noise_density`` (m/s^2/sqrt(Hz)), then the low-pass of cut-off ``lowpass_hz``
+    (Hz), which the noise goes through as well. With ``noise_level`` alone the result is
+    bit for bit ``add_noise(clean, noise_level, rng)``, the paper's case.
+    """
+    y = np.asarray(clean, dtype=float)
+    if noise_level is not None:
+        y = add_noise(y, noise_level, rng)
+    if noise_density is not None:
+        y = add_sensor_noise(y, noise_density, sampling_rate_hz, rng)
+    if lowpass_hz is not None:
+        y = lowpass(y, lowpass_hz, sampling_rate_hz, lowpass_order)
     return y
 
 
