@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cmdea.variability import (
+    SCATTERED,
     FieldSpec,
     VariabilityError,
     lognormal_field,
@@ -134,3 +135,15 @@ def test_scatter_factors_shapes_streams_and_defaults():
     assert a["pad_stiffness"].tobytes() == b["pad_stiffness"].tobytes()
     assert np.all(a["pad_damping"] == 1.0) and np.all(b["ca_stiffness"] == 1.0)
     assert np.all(scatter_factors(None, pad_x, unit_x)["ca_damping"] == 1.0)
+
+
+def test_scattered_names_are_entries_of_the_model_config():
+    import yaml
+
+    from cmdea.config import default_config_path
+
+    with open(default_config_path()) as fh:
+        config = yaml.safe_load(fh)
+    for name in SCATTERED:
+        section, key = name.split(".")
+        assert "value" in config[section][key], name
