@@ -178,29 +178,26 @@ integration:
     source: >-
       highest train speed accepted: above the paper's 360 km/h and the 350 km/h of high-speed
       service, beyond which the constant-speed car without aerodynamic loads is not a model
-  max_steps:
-    value: 1000000
-    unit: "-"
-    source: >-
-      a pass needing more time steps is refused before anything is allocated: the per-step
-      arrays (wheel positions, profile under the wheels, recorded signals) take about 150 B a
-      step and a member, and one pass about 30 s a million steps on one core; the paper's
-      104 m pass at 250 km/h needs 1.1e4 steps, the short test track at 1 km/h 3.9e5
-  min_speed_kmh:
-    value: 1.0
-    unit: km/h
-    source: >-
-      lowest train speed accepted: the free-vibration checks run at 1 km/h (a car almost at
-      rest); below it a pass needs millions of steps (see max_steps)
-  max_speed_kmh:
-    value: 500.0
-    unit: km/h
-    source: >-
-      highest train speed accepted: above the paper's 360 km/h and the 350 km/h of high-speed
-      service, beyond which the constant-speed car without aerodynamic loads is not a model
-
 irregularity:
   sample_spacing: {value: 0.05, unit: m, source: "grid of the generated profile (cubic spline between)"}
+  roughness:
+    value: none
+    unit: "-"
+    source: >-
+      short-wavelength rail roughness added to the truth profile only (cmdea simulate and
+      cmdea irregularity; the estimator takes its profile from the measured file): none,
+      iso3095 (the limit of ISO 3095:2013, as tabulated in Commission Directive (EU) 2015/996,
+      CNOSSOS-EU, Appendix II-G Table G-1, column 'EN ISO 3095:2013') or cnossos-average
+      (same table, 'average network'; rough enough to lift wheels at 300 km/h). Its band runs
+      from the 2 m where the China spectrum ends down to roughness_min_wavelength
+  roughness_min_wavelength:
+    value: 0.04
+    unit: m
+    source: >-
+      shortest roughness wavelength: the Hertz contact patch (half-length about 6 mm) averages
+      shorter ones out (CNOSSOS-EU contact filter for a 50 kN wheel: -1 dB at 5 cm, -3.5 dB at
+      3.15 cm). With roughness the profile is drawn on a grid of sample_spacing divided into
+      steps of at most a quarter of this, the long wavelengths unchanged
 
 estimation:
   population_size: {value: 10, unit: "-", source: "paper Table 3"}

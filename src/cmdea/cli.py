@@ -1,4 +1,4 @@
-"""The ``cmdea`` command line: simulate, add noise, estimate, effect index, benchmark.
+"""The ``cmdea`` command line: simulate, measure, add noise, estimate, effect index, benchmark.
 
 Every command writes its output through a temporary file renamed on success. Bad input ends
 with one line on stderr naming the field and exit status 2, never a traceback.
@@ -26,26 +26,33 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _build_model(config: dict, speed_kmh: float, x, z):
+def _build_model(config: dict, speed_kmh: float, x, z, params=None, scatter=None):
     from cmdea.config import model_parameters
     from cmdea.model import CoupledModel
 
-    return CoupledModel(model_parameters(config), speed_kmh, x, z)
+    params = params or model_parameters(config)
+    return CoupledModel(params, speed_kmh, x, z, scatter=scatter)
 
 
-def _profile(config: dict, spectrum: str, seed: int):
+def _profile(config: dict, spectrum: str, seed: int, length_m: float | None = None):
+    """The profile of ``spectrum`` from ``seed`` over ``length_m`` (default the config's
+    track), with the config's rail roughness (its own stream, seeded [seed, 1]) if any."""
     from cmdea import irregularity
-    from cmdea.config import model_parameters
+    from cmdea.config import model_parameters, roughness
 
     if spectrum not in irregularity.SPECTRA:
         raise UsageError(
             f"--spectrum: {spectrum!r} is not one of {', '.join(irregularity.SPECTRA)}"
         )
     params = model_parameters(config)
+    rough, min_wavelength = roughness(config)
     rng = np.random.default_rng(seed)
-    return irregularity.sample_profile(
-        spectrum, params.geometry.length, params.irregularity_spacing, rng
-    )
+    length = params.geometry.length if length_m is None else length_m
+    x, z = irregularity.sample_profile(spectrum, length, params.irregularity_spacing, rng)
+    if rough is not None:
+        x, z = irregularity.add_roughness(x, z, rough, np.random.default_rng([seed, 1]),
+                                          min_wavelength)
+    return x, z
 
 
 def _check_speed(speed: float) -> None:
@@ -82,26 +89,69 @@ def cmd_irregularity(args) -> None:
                        seed=args.seed, x=x, z=z)
 
 
+def _truth_profile(args, config: dict, params, k: int, lead_in_m: float):
+    """(x, z, spectrum, seed) of the truth's profile in the model's coordinates (x = 0 at
+    slab 1; a lead-in over k slabs runs from x = -k slab lengths)."""
+    from cmdea.hdf5io import read_irregularity
+
+    shift = k * params.geometry.slab_length
+    if args.irregularity:
+        x, z, irr_attrs = read_irregularity(args.irregularity)
+        if x[0] > -shift + 1e-9:
+            raise UsageError(
+                f"--lead-in-m: {lead_in_m:g} m of approach needs the profile from {-shift:g} m; "
+                f"{args.irregularity} starts at {x[0]:g} m"
+            )
+        return x, z, str(irr_attrs.get("spectrum", "file")), int(irr_attrs.get("seed", -1))
+    length = params.geometry.length + shift
+    x, z = _profile(config, args.spectrum, args.seed, length)
+    return x - shift, z, args.spectrum, args.seed
+
+
+def _scatter_datasets(spec, factors: dict, tp) -> dict:
+    """/track/<name>_factor datasets: the realised factors with what they scatter."""
+    from cmdea.variability import SCATTERED
+
+    nominal = {"rail_pad.stiffness": (tp.pad_stiffness, "N/m"),
+               "rail_pad.damping": (tp.pad_damping, "N s/m"),
+               "ca_mortar.stiffness_per_length": (tp.ca_stiffness_per_length, "N/m^2"),
+               "ca_mortar.damping_per_length": (tp.ca_damping_per_length, "N s/m^2")}
+    out = {}
+    for name, (key, where) in SCATTERED.items():
+        field = None if spec is None else spec.fields.get(name)
+        value, unit = nominal[name]
+        attrs = {"parameter": name, "nominal_value": value, "nominal_unit": unit,
+                 "positions": f"/track/{where}_position_m",
+                 "cov": field.cov if field else 0.0,
+                 "correlation_length_m": field.correlation_length_m if field else 0.0,
+                 "description": f"{name} of each {'pad' if where == 'pad' else 'unit'} over "
+                 "its nominal value (1: not scattered)"}
+        out[f"{key}_factor"] = (factors[key], attrs)
+    return out
+
+
 def cmd_simulate(args) -> None:
-    from cmdea.config import load_config, model_parameters
+    from cmdea.config import load_config, model_parameters, variability_spec, with_lead_in
     from cmdea.disengagement import full_damage, parse_damage_spec
-    from cmdea.hdf5io import read_irregularity, write_measured
+    from cmdea.hdf5io import write_measured
+    from cmdea.variability import track_scatter
 
     _check_out(args.output)
     _check_speed(args.speed)
     config = load_config(args.config)
     params = model_parameters(config)
-    estimated = parse_damage_spec(args.damage, params.geometry.n_estimated)
-    if args.irregularity:
-        x, z, irr_attrs = read_irregularity(args.irregularity)
-        spectrum = str(irr_attrs.get("spectrum", "file"))
-        seed = int(irr_attrs.get("seed", -1))
-    else:
-        x, z = _profile(config, args.spectrum, args.seed)
-        spectrum, seed = args.spectrum, args.seed
-    model = _build_model(config, args.speed, x, z)
-    damage = full_damage(params.geometry, estimated)
-    result = model.simulate(damage[None, :])
+    geo = params.geometry
+    estimated = parse_damage_spec(args.damage, geo.n_estimated)
+    truth_params, k, lead_in = with_lead_in(params, args.lead_in_m, args.speed)
+    shift = k * geo.slab_length
+    x, z, spectrum, seed = _truth_profile(args, config, params, k, args.lead_in_m)
+    spec = variability_spec(config)
+    scatter, factors = track_scatter(spec, truth_params.geometry, params.track.pad_spacing)
+    model = _build_model(config, args.speed, x + shift, z, truth_params, scatter)
+    damage = full_damage(geo, estimated)  # the model's track; the lead-in slabs are healthy
+    truth_damage = np.concatenate([np.zeros(k * geo.units_per_slab), damage])
+    result = model.simulate(truth_damage[None, :])
+    pad_x, unit_x = (pos - shift for pos in _positions(truth_params))
     write_measured(
         args.output,
         config_text=_config_text(config),
@@ -110,13 +160,16 @@ def cmd_simulate(args) -> None:
             "spectrum": spectrum,
             "seed": seed,
             "noise_level": 0.0,
-            "first_estimated_unit": params.geometry.first_estimated_unit,
-            "unit_length_m": params.geometry.unit_length,
+            "first_estimated_unit": geo.first_estimated_unit,
+            "unit_length_m": geo.unit_length,
             "rail_modes": model.n_rail,
             "time_step_s": model.h,
+            "lead_in_m": lead_in,
+            "lead_in_slabs": k,
+            "variability_seed": -1 if spec is None else spec.seed,
         },
         time_s=result.time_s,
-        position_m=result.position_m,
+        position_m=result.position_m - shift,
         wheel_acceleration=result.wheel_acceleration[0],
         contact_force=result.contact_force[0],
         sampling_rate_hz=params.integration.sampling_rate,
@@ -124,7 +177,16 @@ def cmd_simulate(args) -> None:
         estimated_damage=estimated,
         irregularity_x=x,
         irregularity_z=z,
+        track_factors=_scatter_datasets(spec, factors, params.track),
+        pad_position_m=pad_x,
+        unit_position_m=unit_x,
     )
+
+
+def _positions(params):
+    from cmdea.variability import track_positions
+
+    return track_positions(params.geometry, params.track.pad_spacing)
 
 
 def cmd_noise(args) -> None:
@@ -141,6 +203,90 @@ def cmd_noise(args) -> None:
     noisy = add_noise(clean, args.level, np.random.default_rng(args.seed))
     write_noisy(args.input, args.output, noisy=noisy, noise_attrs={
         "noise_level": args.level, "noise_seed": args.seed, "snr_db": snr_db(clean, noisy)})
+
+
+def _measure_options(args) -> dict:
+    """The measurement chain's settings, checked; None where the option is not given."""
+    def check(name: str, value, ok, bound: str):
+        if value is not None and not (np.isfinite(value) and ok(value)):
+            raise UsageError(f"--{name}: {value:g} must be {bound}")
+
+    check("noise-level", args.noise_level, lambda v: v >= 0, ">= 0 (0.01 = 1 % of the RMS)")
+    check("noise-density", args.noise_density, lambda v: v >= 0, ">= 0 (m/s^2/sqrt(Hz))")
+    check("lowpass-hz", args.lowpass_hz, lambda v: v > 0, "> 0 (Hz)")
+    check("profile-error-mm", args.profile_error_mm, lambda v: v >= 0, ">= 0 (mm)")
+    check("profile-min-wavelength-m", args.profile_min_wavelength_m, lambda v: v > 0, "> 0 (m)")
+    check("profile-offset-m", args.profile_offset_m, lambda v: True, "finite (m)")
+    check("speed-error", args.speed_error, lambda v: v > -1, "> -1 (0.005 = +0.5 %)")
+    return {"noise_level": args.noise_level, "noise_density": args.noise_density,
+            "lowpass_hz": args.lowpass_hz, "lowpass_order": args.lowpass_order,
+            "profile_error_mm": args.profile_error_mm,
+            "profile_min_wavelength_m": args.profile_min_wavelength_m,
+            "profile_offset_m": args.profile_offset_m, "speed_error": args.speed_error}
+
+
+_PROFILE_OPTIONS = {"profile_error": "--profile-error-mm",
+                    "profile_min_wavelength": "--profile-min-wavelength-m",
+                    "profile_offset": "--profile-offset-m", "profile": "--input"}
+
+
+def _recorded_profile(x, z, opts: dict, rng):
+    """The recording car's profile; the true one when no profile option is given."""
+    from cmdea.measurement import recorded_profile
+
+    error_mm, wl, offset = (opts[k] for k in ("profile_error_mm", "profile_min_wavelength_m",
+                                                "profile_offset_m"))
+    if error_mm is None and wl is None and offset is None:
+        return x, z
+    if wl is None:  # no cut asked: keep every line below the grid's Nyquist wavenumber
+        wl = 2.001 * (x[-1] - x[0]) / (x.size - 1)
+    try:
+        return recorded_profile(x, z, (error_mm or 0.0) * 1e-3, wl, offset or 0.0, rng)
+    except ValueError as exc:
+        name, rest = str(exc).split(":", 1)
+        raise UsageError(f"{_PROFILE_OPTIONS.get(name, name)}:{rest}") from None
+
+
+def cmd_measure(args) -> None:
+    from cmdea.hdf5io import InputFileError, read_measured, write_campaign
+    from cmdea.measurement import odometer_positions, odometer_speed, sensor_signal
+    from cmdea.noise import snr_db
+
+    _check_out(args.output)
+    opts = _measure_options(args)
+    sim = read_measured(args.input)
+    if sim["track/estimated_damage"] is None:
+        raise InputFileError(f"{args.input}: not a simulated file (measure a cmdea simulate "
+                             "output)")
+    if sim["attrs"].get("noise_level", 0.0):
+        raise UsageError(f"{args.input}: already holds a noisy signal; measure a clean one")
+    fs = sim["sampling_rate_hz"]
+    if opts["lowpass_hz"] is not None and opts["lowpass_hz"] >= 0.5 * fs:
+        raise UsageError(f"--lowpass-hz: {opts['lowpass_hz']:g} must be below the Nyquist "
+                         f"frequency {0.5 * fs:g} Hz of the record")
+    clean = sim["signal/wheel_acceleration"]
+    acc = sensor_signal(clean, fs, np.random.default_rng(args.seed), opts["noise_level"],
+                        opts["noise_density"], opts["lowpass_hz"], opts["lowpass_order"])
+    x, z = _recorded_profile(sim["irregularity/x_m"], sim["irregularity/z_m"], opts,
+                             np.random.default_rng([args.seed, 1]))
+    error = opts["speed_error"] or 0.0
+    true_speed = float(sim["attrs"]["speed_kmh"])
+    known = {"measurement": {"sampling_rate_hz": fs, "noise_density": opts["noise_density"],
+                             "lowpass_hz": opts["lowpass_hz"],
+                             "lowpass_order": opts["lowpass_order"],
+                             "profile_min_wavelength_m": opts["profile_min_wavelength_m"]}}
+    truth_attrs = {f"measure_{k}": (np.nan if v is None else v) for k, v in opts.items()}
+    truth_attrs["measure_seed"] = args.seed
+    truth_attrs["source_file"] = str(args.input)
+    if opts["lowpass_hz"] is None and np.any(acc != clean):
+        truth_attrs["snr_db"] = snr_db(clean, acc)
+    write_campaign(
+        args.input, args.output, config_text=_config_text(known),
+        attrs={"speed_kmh": odometer_speed(true_speed, error)},
+        acceleration=acc, sampling_rate_hz=fs,
+        position_m=odometer_positions(sim["signal/position_m"], error),
+        time_s=sim["signal/time_s"], profile_x=x, profile_z=z, truth_attrs=truth_attrs,
+    )
 
 
 def cmd_effect_index(args) -> None:
@@ -182,25 +328,28 @@ def _read_start(path: str) -> np.ndarray:
 
 
 def _measured_model(config: dict, path: str):
-    """The measured file ``path`` and the model of its pass; UsageError naming the file."""
+    """The measured file ``path``, the model of its pass and the signal of that pass (the
+    record cropped to it); UsageError naming the file. Nothing of ``/truth`` is read."""
     from cmdea.config import model_parameters
     from cmdea.hdf5io import read_measured
-    from cmdea.measured import MeasuredFileError, check_before_model, check_pass
+    from cmdea.measured import MeasuredFileError, check_before_model, model_profile, pass_signal
 
     measured = read_measured(path)
     try:
         speed = check_before_model(measured, model_parameters(config))
-        model = _build_model(config, speed, measured["irregularity/x_m"],
-                             measured["irregularity/z_m"])
-        check_pass(measured, model)
+        model = _build_model(config, speed, *model_profile(measured))
+        signal = pass_signal(measured, model)
     except MeasuredFileError as exc:
         raise UsageError(f"{path}: {exc}") from None
-    return measured, model
+    return measured, model, signal
 
 
-def _write_estimate(args, config: dict, measured: dict, result, scores: dict) -> None:
+def _write_estimate(args, config: dict, measured: dict, truth, result, scores: dict) -> None:
     from cmdea.hdf5io import write_estimate
 
+    told = measured["attrs"] if truth is None else truth["attrs"]  # bookkeeping only
+    noise_level = told.get("measure_noise_level", told.get("noise_level", 0.0))
+    noise_level = 0.0 if not np.isfinite(noise_level) else noise_level
     width = max(len(p.best_objective) for p in result.phases)
     history = np.full((len(result.phases), width), np.nan)
     for i, phase in enumerate(result.phases):
@@ -209,8 +358,8 @@ def _write_estimate(args, config: dict, measured: dict, result, scores: dict) ->
         "method": args.method,
         "seed": args.seed,
         "speed_kmh": float(measured["attrs"]["speed_kmh"]),
-        "spectrum": str(measured["attrs"].get("spectrum", "")),
-        "noise_level": float(measured["attrs"].get("noise_level", 0.0)),
+        "spectrum": str(told.get("spectrum", "")),
+        "noise_level": float(noise_level),
         "wall_time_s": result.wall_time_s,
         "n_forward_evaluations": result.n_forward_evaluations,
         "n_simulated_samples": result.n_simulated_samples,
@@ -222,7 +371,7 @@ def _write_estimate(args, config: dict, measured: dict, result, scores: dict) ->
         config_text=_config_text(config),
         attrs=attrs,
         damage=result.damage,
-        true_damage=measured["track/estimated_damage"],
+        true_damage=None if truth is None else truth["estimated_damage"],
         improved_damage=result.improved_damage,
         best_objective=history,
         phase_units=np.array([[p.units[0], p.units[-1]] for p in result.phases]),
@@ -232,8 +381,9 @@ def _write_estimate(args, config: dict, measured: dict, result, scores: dict) ->
 
 def cmd_estimate(args) -> None:
     from cmdea import metrics
-    from cmdea.config import estimation_options, load_config
+    from cmdea.config import estimation_options, load_config, refuse_variability
     from cmdea.estimation import METHODS, Estimator
+    from cmdea.hdf5io import read_truth
 
     _check_out(args.output)
     if args.method not in METHODS:
@@ -243,17 +393,18 @@ def cmd_estimate(args) -> None:
     if args.start and args.method != "refined":
         raise UsageError("--start: only the refined method starts from an estimate")
     config = load_config(args.config)
+    refuse_variability(config)
     options = estimation_options(config, args.generations)
-    measured, model = _measured_model(config, args.input)
+    measured, model, signal = _measured_model(config, args.input)
     start = _read_start(args.start) if args.start else None
     say = _progress(args.quiet)
-    estimator = Estimator(model, measured["signal/wheel_acceleration"], measured["track/damage"],
-                          options, progress=say)
+    estimator = Estimator(model, signal, measured["track/damage"], options, progress=say)
     say(f"estimate: {args.method}, {model.geometry.n_estimated} units, seed {args.seed}")
     result = estimator.run(args.method, np.random.default_rng(args.seed), start=start)
-    truth = measured["track/estimated_damage"]
-    scores = metrics.summarize(truth, result.damage, args.threshold) if truth is not None else {}
-    _write_estimate(args, config, measured, result, scores)
+    truth = read_truth(args.input)  # scoring only: the estimate above never saw it
+    scores = ({} if truth is None
+              else metrics.summarize(truth["estimated_damage"], result.damage, args.threshold))
+    _write_estimate(args, config, measured, truth, result, scores)
     if scores:
         say(
             f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
@@ -314,8 +465,34 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--irregularity", help="HDF5 file with /irregularity/x_m and z_m")
     p.add_argument("--damage", default="", help="unit:degree,... e.g. 11:0.2,31:0.4")
+    p.add_argument("--lead-in-m", type=float, default=0.0,
+                   help="m of approach run before the model's pass, on healthy slabs ahead of "
+                   "slab 1 (default 0: the pass starts from static equilibrium)")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("measure", help="a campaign's record of a simulated pass: sensor, "
+                       "odometer, recording car; the truth kept in /truth")
+    p.add_argument("input", help="a cmdea simulate output (clean)")
+    p.add_argument("--noise-level", type=float,
+                   help="the paper's white noise, this share of the clean RMS (0.01 = 1 %%)")
+    p.add_argument("--noise-density", type=float,
+                   help="sensor noise density, m/s^2/sqrt(Hz) (white to the Nyquist frequency)")
+    p.add_argument("--lowpass-hz", type=float,
+                   help="sensor and anti-aliasing filter: Butterworth -3 dB frequency, causal")
+    p.add_argument("--lowpass-order", type=int, default=4, help="Butterworth order (default 4)")
+    p.add_argument("--profile-error-mm", type=float,
+                   help="RMS error of the recording car's profile, mm")
+    p.add_argument("--profile-min-wavelength-m", type=float,
+                   help="shortest wavelength the recording car reports, m")
+    p.add_argument("--profile-offset-m", type=float,
+                   help="longitudinal registration error of the profile, m")
+    p.add_argument("--speed-error", type=float,
+                   help="odometer: the file says v (1 + E) and positions grow at that speed")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the sensor noise (the profile error uses [seed, 1])")
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_measure)
 
     p = sub.add_parser("noise", help="add Gaussian noise at a fraction of the signal RMS")
     p.add_argument("input")

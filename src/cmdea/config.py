@@ -27,8 +27,35 @@ def default_config_path() -> Path:
     return Path(str(resources.files("cmdea") / "data" / "model.yaml"))
 
 
+# A truth model's section beside the parameters: the track scatter (cmdea.variability).
+VARIABILITY = "variability"
+
+
+def _set_variability_aside(config: dict, update: dict) -> dict:
+    """``update`` without its ``variability`` section, which is checked and put in ``config``."""
+    if VARIABILITY not in update:
+        return update
+    from cmdea.variability import VariabilityError, parse_variability
+
+    update = dict(update)
+    section = update.pop(VARIABILITY)
+    try:
+        parse_variability(section)
+    except VariabilityError as exc:
+        raise ConfigError(str(exc)) from None
+    if section:
+        config[VARIABILITY] = copy.deepcopy(section)
+    else:
+        config.pop(VARIABILITY, None)
+    return update
+
+
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> dict:
-    """The default model configuration, updated by a user file and then by ``overrides``."""
+    """The default model configuration, updated by a user file and then by ``overrides``.
+
+    A ``variability`` section (track scatter of a truth model, :mod:`cmdea.variability`) is
+    checked and kept as it is under ``config["variability"]``; it is no model parameter.
+    """
     with open(default_config_path()) as fh:
         config = yaml.safe_load(fh)
     if path is not None:
@@ -43,10 +70,42 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
             ) from None
         if not isinstance(user, dict):
             raise ConfigError(f"--config: {path} must hold a mapping of sections")
-        config = merge(config, user)
+        config = merge(config, _set_variability_aside(config, user))
     if overrides:
-        config = merge(config, overrides)
+        config = merge(config, _set_variability_aside(config, overrides))
     return config
+
+
+def variability_spec(config: dict):
+    """The config's track scatter as a :class:`cmdea.variability.VariabilitySpec`, or None."""
+    from cmdea.variability import parse_variability
+
+    return parse_variability(config.get(VARIABILITY))
+
+
+def refuse_variability(config: dict) -> None:
+    """ConfigError if ``config`` holds track scatter: an estimator believes a nominal model."""
+    if config.get(VARIABILITY):
+        raise ConfigError(
+            "variability: the estimator's model is nominal (scatter belongs to the truth given "
+            "to cmdea simulate); remove the section from this config"
+        )
+
+
+def roughness(config: dict) -> tuple[str | None, float]:
+    """(rail roughness spectrum or None, shortest wavelength in m) of ``irregularity``."""
+    from cmdea.irregularity import ROUGHNESS_SPECTRA
+
+    v = values(config)["irregularity"]
+    name = v.get("roughness", "none")
+    name = "none" if name is None else name
+    if name != "none" and name not in ROUGHNESS_SPECTRA:
+        raise ConfigError(
+            f"irregularity.roughness: {name!r} must be none or one of "
+            f"{', '.join(ROUGHNESS_SPECTRA)}"
+        )
+    wl = _positive({"irregularity": v}, "irregularity", "roughness_min_wavelength")
+    return (None if name == "none" else name), wl
 
 
 def merge(base: dict, update: dict, _where: str = "") -> dict:
@@ -82,6 +141,7 @@ def values(config: dict) -> dict[str, dict[str, Any]]:
     return {
         sec: {k: _number(v["value"] if isinstance(v, dict) else v) for k, v in entries.items()}
         for sec, entries in config.items()
+        if sec != VARIABILITY
     }
 
 
@@ -202,6 +262,36 @@ def model_parameters(config: dict) -> ModelParameters:
         end_margin=pos("geometry", "end_margin", zero_ok=True),
         irregularity_spacing=pos("irregularity", "sample_spacing"),
     )
+
+
+def with_lead_in(
+    params: ModelParameters, lead_in_m: float, speed_kmh: float
+) -> tuple[ModelParameters, int, float]:
+    """The truth model of a pass that starts ``lead_in_m`` (m) before the model's own start.
+
+    k = ceil(lead_in_m / slab length) known healthy slabs are put before the track and the rear
+    wheel starts (k slab lengths - lead-in) into them, so that after the lead-in the wheels
+    stand where the model's pass starts, the train running. The lead-in is rounded to a whole
+    number of samples, so that the rest of the pass samples the model's positions. Returns
+    (truth parameters, k, the lead-in as run in m); x in the truth = x in the model + k slabs.
+    """
+    import dataclasses
+    import math
+
+    if not (math.isfinite(lead_in_m) and lead_in_m >= 0):
+        raise ConfigError(f"--lead-in-m: {lead_in_m} must be finite and >= 0 (m)")
+    if lead_in_m == 0:
+        return params, 0, 0.0
+    geo, ip = params.geometry, params.integration
+    sample_travel = speed_kmh / 3.6 / ip.sampling_rate
+    lead_in_m = max(1, round(lead_in_m / sample_travel)) * sample_travel
+    k = max(1, math.ceil(lead_in_m / geo.slab_length - 1e-9))
+    return dataclasses.replace(
+        params,
+        geometry=dataclasses.replace(geo, slabs=geo.slabs + k,
+                                     known_slabs_before=geo.known_slabs_before + k),
+        rear_wheel_start=params.rear_wheel_start + k * geo.slab_length - lead_in_m,
+    ), k, lead_in_m
 
 
 __all__ = [

@@ -3,8 +3,11 @@
 Every layout of the project is read and written here and nowhere else (see the README):
 
 * an *irregularity* file (``cmdea irregularity``): ``/irregularity``;
-* a *measured* file (``cmdea simulate`` / ``cmdea noise``): ``/signal``, ``/track``,
+* a *simulated* file (``cmdea simulate`` / ``cmdea noise``): ``/signal``, ``/track``,
   ``/irregularity``;
+* a *measured* file (``cmdea measure``): what a campaign has, ``/signal`` and
+  ``/irregularity`` at the paths a simulated file has them, and the truth in ``/truth``
+  (the simulated file it was made from), which no estimator reads;
 * an *estimate* file (``cmdea estimate``): ``/estimate``;
 * an *effect index* file (``cmdea effect-index``): ``/effect``.
 
@@ -179,8 +182,16 @@ def write_measured(
     estimated_damage,
     irregularity_x,
     irregularity_z,
+    track_factors: dict | None = None,
+    pad_position_m=None,
+    unit_position_m=None,
 ) -> None:
-    """A simulated measured file (``cmdea simulate``); see :func:`write_noisy` for noise."""
+    """A simulated measured file (``cmdea simulate``); see :func:`write_noisy` for noise.
+
+    ``track_factors``: {dataset name: (factors, attributes)} of the truth's track scatter,
+    written to ``/track/<name>`` (units "1") beside ``/track/pad_position_m`` and
+    ``/track/unit_position_m`` (m, the pads and CA mortar unit centres they belong to).
+    """
     with atomic_h5(path) as fh:
         _write_root(fh, config_text, attrs)
         sig = fh.create_group("signal")
@@ -218,6 +229,13 @@ def write_measured(
             "1",
             description="d of the estimated units (paper numbering 1..N)",
         )
+        if track_factors:
+            write_dataset(trk, "pad_position_m", pad_position_m, "m",
+                          description="rail pad positions of the truth's track")
+            write_dataset(trk, "unit_position_m", unit_position_m, "m",
+                          description="CA mortar unit centres of the truth's track")
+            for name, (factors, attrs) in track_factors.items():
+                write_dataset(trk, name, factors, "1", **attrs)
         _write_profile(fh, irregularity_x, irregularity_z)
 
 
@@ -244,6 +262,73 @@ def write_noisy(source: str | Path, path: str | Path, *, noisy, noise_attrs: dic
         write_dataset(sig, "wheel_acceleration_clean", clean, "m/s^2", sampling_rate_hz=rate)
         for key, value in noise_attrs.items():
             dst.attrs[key] = value
+
+
+def write_campaign(
+    source: str | Path,
+    path: str | Path,
+    *,
+    config_text: str,
+    attrs: dict,
+    acceleration,
+    sampling_rate_hz: float,
+    position_m,
+    time_s,
+    profile_x,
+    profile_z,
+    truth_attrs: dict,
+) -> None:
+    """A measured file (``cmdea measure``) made from the simulated file ``source``.
+
+    At the paths the estimator reads: the sensor's ``/signal/wheel_acceleration`` (with
+    sampling_rate_hz), the odometer's ``/signal/position_m``, ``/signal/time_s``, the
+    recording car's ``/irregularity``, the odometer speed and ``config`` (what the campaign
+    knows of its instruments) in the root attributes. The truth, everything of ``source``
+    (its groups and root attributes) with ``truth_attrs`` (the measurement chain's settings),
+    goes under ``/truth``.
+    """
+    source = Path(source)
+    with open_input(source) as src, atomic_h5(path) as dst:
+        _require(src, source, MEASURED_DATASETS)
+        _write_root(dst, config_text, attrs)
+        sig = dst.create_group("signal")
+        write_dataset(sig, "wheel_acceleration", acceleration, "m/s^2",
+                      sampling_rate_hz=sampling_rate_hz,
+                      description="front axle-box vertical acceleration as the sensor records it")
+        write_dataset(sig, "position_m", position_m, "m",
+                      description="front wheel position from the odometer")
+        write_dataset(sig, "time_s", time_s, "s")
+        irr = dst.create_group("irregularity")
+        write_dataset(irr, "x_m", profile_x, "m", description="as the recording car reports")
+        write_dataset(irr, "z_m", profile_z, "m",
+                      description="longitudinal level as the recording car reports it, "
+                      "positive downward")
+        truth = dst.create_group("truth")
+        for key, value in src.attrs.items():
+            truth.attrs[key] = value
+        for key, value in truth_attrs.items():
+            truth.attrs[key] = value
+        for name in src:
+            src.copy(src[name], truth, name=name)
+
+
+def read_truth(path: str | Path) -> dict | None:
+    """The truth of a simulated or measured file, for scoring only (never for estimating).
+
+    ``{"estimated_damage", "damage", "attrs"}`` from ``/truth`` when present (a measured
+    file), else from ``/track`` and the root attributes (a simulated file); None when the
+    file holds no truth (a field record).
+    """
+    path = Path(path)
+    with open_input(path) as fh:
+        base = "truth/" if "truth" in fh else ""
+        if f"{base}track/estimated_damage" not in fh:
+            return None
+        return {
+            "estimated_damage": fh[f"{base}track/estimated_damage"][()],
+            "damage": _optional(fh, f"{base}track/damage"),
+            "attrs": read_attrs(fh["truth"] if base else fh),
+        }
 
 
 # ---------------------------------------------------------------------------------- estimate

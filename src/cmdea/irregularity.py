@@ -338,3 +338,36 @@ def sample_roughness(
     n_fft = max(n_points, math.ceil(_LINES_PER_F_MIN / (ROUGHNESS_F_MIN * spacing_m) - 1e-9))
     power = _line_power(lambda f: _roughness_cumulative(spectrum, f, wl), n_fft, spacing_m)
     return x, _random_phase_record(power, n_fft, n_points, rng)
+
+
+def add_roughness(
+    x_m: np.ndarray,
+    z_m: np.ndarray,
+    spectrum: str,
+    rng: np.random.Generator,
+    min_wavelength_m: float = 0.04,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The profile ``(x_m, z_m)`` (uniform grid, m) with rail roughness added.
+
+    The profile is resampled by its cubic spline (the model's own interpolation) on a grid of
+    its spacing divided into steps of at most min_wavelength_m / 4, the spacing
+    :func:`sample_roughness` needs, and a roughness sample of ``spectrum`` drawn from ``rng``
+    is added. The long wavelengths are the same as without roughness, so a truth with and one
+    without differ by the roughness alone. Returns ``(x_fine, z_fine)``.
+    """
+    from scipy.interpolate import CubicSpline
+
+    x = np.asarray(x_m, dtype=float)
+    z = np.asarray(z_m, dtype=float)
+    if x.ndim != 1 or x.shape != z.shape or x.size < 2:
+        raise ValueError("profile: x_m and z_m must be 1-D arrays of the same length (>= 2)")
+    wl = _check_roughness_band(min_wavelength_m)
+    dx = (x[-1] - x[0]) / (x.size - 1)
+    steps = max(1, math.ceil(dx / (wl / 4.0) - 1e-9))
+    fine = dx / steps
+    x_fine = x[0] + np.arange((x.size - 1) * steps + 1) * fine
+    x_fine[-1] = x[-1]
+    z_fine = CubicSpline(x, z)(x_fine) if np.any(z) else np.zeros(x_fine.size)
+    _, r = sample_roughness(spectrum, x_fine[-1] - x_fine[0], fine, rng, wl)
+    n = min(r.size, x_fine.size)
+    return x_fine[:n], z_fine[:n] + r[:n]

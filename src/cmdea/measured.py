@@ -38,12 +38,18 @@ def check_before_model(measured: dict, params: ModelParameters) -> float:
     speed = float(measured["attrs"]["speed_kmh"])
     if not (np.isfinite(speed) and speed > 0):
         raise MeasuredFileError(f"speed_kmh: {speed} km/h must be > 0")
-    profile_end = float(measured["irregularity/x_m"][-1])
-    if profile_end < params.geometry.length - 1e-6:
+    x = measured["irregularity/x_m"]
+    need = params.geometry.estimated_end + params.end_margin
+    if x[-1] < need - 1e-6:
         raise MeasuredFileError(
-            f"/irregularity/x_m: the measured track is {profile_end:g} m long, the "
-            f"config's model {params.geometry.length:g} m; estimate with the config the file "
-            "was simulated with"
+            f"/irregularity/x_m: the measured track is {x[-1]:g} m long, the config's pass "
+            f"needs its profile to {need:g} m; estimate with the config the file was "
+            "simulated with"
+        )
+    if x[0] > params.rear_wheel_start + 1e-9:
+        raise MeasuredFileError(
+            f"/irregularity/x_m: the profile starts at {x[0]:g} m, after the rear wheel's start "
+            f"at {params.rear_wheel_start:g} m"
         )
     known = measured["track/damage"]
     if known is not None and known.size != params.geometry.n_units:
@@ -54,22 +60,38 @@ def check_before_model(measured: dict, params: ModelParameters) -> float:
     return speed
 
 
-def check_pass(measured: dict, model: CoupledModel) -> None:
-    """The signal covers the estimated units and its positions are the model's pass."""
+def model_profile(measured: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The file's profile from x = 0 on: a record that began before the model's track (a
+    lead-in, ``cmdea simulate --lead-in-m``) ran over profile the model is not given."""
+    x, z = measured["irregularity/x_m"], measured["irregularity/z_m"]
+    keep = x >= -1e-9
+    return x[keep], z[keep]
+
+
+def pass_signal(measured: dict, model: CoupledModel) -> np.ndarray:
+    """The samples of the file's signal that are the model's pass (the signal cropped).
+
+    The pass starts at the first sample whose position is within half a sample's travel of
+    the model's start (a record may begin earlier, with the train running); from there every
+    position must agree with the model's to half a sample's travel, for the model's number
+    of samples.
+    """
     acc = measured["signal/wheel_acceleration"]
-    at = f" at {model.speed_kmh:g} km/h"
-    if acc.size < model.n_samples:
-        raise MeasuredFileError(
-            f"/signal/wheel_acceleration has {acc.size} samples, too short to cover the "
-            f"estimated units ({model.n_samples} needed{at})"
-        )
     position = measured["signal/position_m"]
-    if (
-        position.size < model.n_samples
-        or np.max(np.abs(position[: model.n_samples] - model.position_m)) > 1e-6
-    ):
+    at = f" at {model.speed_kmh:g} km/h"
+    half = 0.5 * model.speed / model.params.integration.sampling_rate
+    n = min(acc.size, position.size)
+    first = int(np.searchsorted(position[:n], model.front_start - half))
+    if n - first < model.n_samples:
+        raise MeasuredFileError(
+            f"/signal/wheel_acceleration has {n - first} samples from the model's start, "
+            f"too short to cover the estimated units ({model.n_samples} needed{at})"
+        )
+    pass_positions = position[first : first + model.n_samples]
+    if np.max(np.abs(pass_positions - model.position_m)) > half + 1e-9:
         raise MeasuredFileError(
             f"/signal/position_m disagrees with the model's pass{at} (front wheel from "
             f"{model.front_start:.3f} m); the speed, geometry or sampling rate of the file and "
             "the config differ"
         )
+    return acc[first : first + model.n_samples]

@@ -180,3 +180,22 @@ def scatter_factors(
         rng = np.random.default_rng([spec.seed, index])
         out[key] = lognormal_field(x, spec_field.cov, spec_field.correlation_length_m, rng)
     return out
+
+
+def track_positions(geometry, pad_spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """(pad positions, CA mortar unit centres) in m of a model's track, as the model places
+    them (:class:`cmdea.model.CoupledModel`: a pad at the centre of each bay)."""
+    n_pads = round(geometry.length / pad_spacing)
+    pad_x = (np.arange(n_pads) + 0.5) * pad_spacing
+    unit_x = (np.arange(geometry.n_units) + 0.5) * geometry.unit_length
+    return pad_x, unit_x
+
+
+def track_scatter(spec: VariabilitySpec | None, geometry, pad_spacing: float):
+    """The model's scatter input (:class:`cmdea.track.TrackScatter`) and the realised factors
+    (:func:`scatter_factors`) of the track ``geometry`` with pads every ``pad_spacing`` m."""
+    from cmdea.track import TrackScatter
+
+    pad_x, unit_x = track_positions(geometry, pad_spacing)
+    factors = scatter_factors(spec, pad_x, unit_x)
+    return TrackScatter(**factors), factors
