@@ -23,9 +23,16 @@ from numpy.typing import ArrayLike
 
 __all__ = [
     "DETECTION_THRESHOLD",
+    "d90_empirical",
+    "d90_fit",
+    "damaged_bias_rms",
     "detection_scores",
     "error_E",
+    "false_alarms",
+    "interval_coverage",
+    "localisation_errors",
     "max_abs_error",
+    "pod_by_degree",
     "rms_error",
     "summarize",
 ]
