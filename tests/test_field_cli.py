@@ -137,7 +137,8 @@ def test_truth_overrides_and_scatter_are_stored_and_reproducible(field, tmp_path
 
 
 def test_the_truth_differs_from_the_nominal_pass(field, tmp_path):
-    """Each override the field study needs reaches the physics: the signal changes."""
+    """Each override the field study needs reaches the physics: the signal changes by far more
+    than round-off (mortar damping scatter moves it least, by about 2e-4 of its peak)."""
     _, _, sim = field
     nominal = hdf5io.read_measured(sim)["signal/wheel_acceleration"]
     for override in ({"rail_pad": {"stiffness": 6.6e7}},
@@ -152,7 +153,7 @@ def test_the_truth_differs_from_the_nominal_pass(field, tmp_path):
                      "-o", str(out)]) == 0
         changed = hdf5io.read_measured(out)["signal/wheel_acceleration"]
         assert changed.shape == nominal.shape
-        assert np.max(np.abs(changed - nominal)) > 1e-3 * np.max(np.abs(nominal)), override
+        assert np.max(np.abs(changed - nominal)) > 1e-6 * np.max(np.abs(nominal)), override
 
 
 def test_rail_roughness_is_in_the_truth_profile_only(field, tmp_path):

@@ -81,6 +81,11 @@ def pass_signal(measured: dict, model: CoupledModel) -> np.ndarray:
     at = f" at {model.speed_kmh:g} km/h"
     half = 0.5 * model.speed / model.params.integration.sampling_rate
     n = min(acc.size, position.size)
+    if n and position[0] > model.front_start + half + 1e-9:
+        raise MeasuredFileError(
+            f"/signal/position_m: the record starts at {position[0]:.3f} m, after the model's "
+            f"pass starts (front wheel at {model.front_start:.3f} m)"
+        )
     first = int(np.searchsorted(position[:n], model.front_start - half))
     if n - first < model.n_samples:
         raise MeasuredFileError(
