@@ -285,7 +285,7 @@ def cmd_measure(args) -> None:
         attrs={"speed_kmh": odometer_speed(true_speed, error)},
         acceleration=acc, sampling_rate_hz=fs,
         position_m=odometer_positions(sim["signal/position_m"], error),
-        time_s=sim["signal/time_s"], profile_x=x, profile_z=z, truth_attrs=truth_attrs,
+        time_s=np.arange(clean.size) / fs, profile_x=x, profile_z=z, truth_attrs=truth_attrs,
     )
 
 
