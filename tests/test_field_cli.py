@@ -85,6 +85,7 @@ def test_an_estimate_never_reads_the_truth(field):
     np.testing.assert_array_equal(with_truth["true_damage"], hdf5io.read_truth(sim)[
         "estimated_damage"])
     assert "E" in with_truth["attrs"] and with_truth["attrs"]["noise_level"] == 0.01
+    assert with_truth["attrs"]["true_speed_kmh"] == 300.0 and with_truth["attrs"]["lead_in_m"] == 0
     assert without["true_damage"] is None and "E" not in without["attrs"]
 
 
@@ -194,6 +195,7 @@ def test_a_lead_in_is_cropped_to_the_models_pass(field, tmp_path):
     assert main(["measure", str(lead), "--noise-level", "0.01", "-o", str(meas)]) == 0
     est = _estimate(meas, belief, tmp_path / "lead_est.h5", "--generations", "3")
     assert est["damage"].shape == (10,) and "E" in est["attrs"]
+    assert est["attrs"]["lead_in_m"] == record["attrs"]["lead_in_m"]
 
 
 def test_a_model_mismatch_gives_false_alarms(field, tmp_path):

@@ -366,6 +366,9 @@ def _write_estimate(args, config: dict, measured: dict, truth, result, scores: d
         "source_file": str(args.input),
         **scores,
     }
+    if truth is not None:  # what the record was made from, for the study's tables
+        attrs["true_speed_kmh"] = float(told.get("speed_kmh", np.nan))
+        attrs["lead_in_m"] = float(told.get("lead_in_m", 0.0))
     write_estimate(
         args.output,
         config_text=_config_text(config),
