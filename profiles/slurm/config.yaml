@@ -6,8 +6,8 @@
 #
 # ------------------------------------------------------------ edit these for your cluster
 # slurm_partition: the partition (queue) every job goes to; "" takes the cluster's default.
-# slurm_account:   the account charged; "" guesses it from your last jobs (sacct) or submits
-#                  without one (add `slurm-no-account: true` below where accounts are unused).
+# slurm_account:   the account charged; "" guesses it from your last jobs (sacct) or, where
+#                  that finds none, submits without one.
 # A rule that needs another partition gets its own slurm_partition under set-resources.
 default-resources:
   slurm_partition: ""
@@ -16,7 +16,7 @@ default-resources:
   # memory below are its own.
   cpus_per_task: 1
   mem_mb: 1000
-  runtime: 15
+  runtime: 10
 # -----------------------------------------------------------------------------------------
 
 executor: slurm
@@ -34,27 +34,45 @@ keep-going: true
 # failed jobs.
 # slurm-keep-successful-logs: true
 
-# Each rule's request, from the measured peak memory (RSS) and wall time of one job of the
-# paper's study (100 estimated units) on one core of a 2-core machine shared with other
-# work, with headroom: memory about 3x the peak (but >= 1000 MB), runtime 10x the longest
-# measured job (but >= 5 min). See the README, "On a cluster".
+# Each rule's request, from one job of the paper's study (100 estimated units) measured with
+# /usr/bin/time on one core of a 2-core machine that other work loaded (wall times inflated
+# 3-4x, CPU times not): memory 1000 MB against a peak RSS of at most 284 MB; runtime about
+# 10x the longest unloaded wall time and >= 3x the loaded one, doubled on the second
+# attempt. See the README, "On a cluster", for the figures.
 set-threads:
   estimate: 1
 set-resources:
-  # CMDEA 26-79 s, refined 20-70 s on top of its start, regular GA 94 s; peak RSS 0.3 GB
+  # CMDEA 26-79 s, refined 47-117 s with its start, regular GA 94 s (README, unloaded);
+  # loaded: improved 358 s wall, 83 s CPU, 219 MB; refined 269 s wall, 68 s CPU, 284 MB
   estimate:
     mem_mb: 1000
     runtime: 20 * attempt
-  # effect index: two passes per unit and its 5 neighbours; peak RSS 0.3 GB
+  # 19 s wall, 3.8 s CPU, 222 MB (the first job after installing compiles the kernel)
   effect_index:
-    mem_mb: 1000
-    runtime: 15 * attempt
-  # per scenario: rail profile, pass, noise (below, one job per spectrum)
+    runtime: 10 * attempt
+  # 5.4 s wall, 1.4 s CPU, 157 MB
   irregularity:
     runtime: 5 * attempt
+  # 10.6 s wall, 2.9 s CPU, 219 MB
   simulate:
     runtime: 5 * attempt
+  # 6.8 s wall, 1.4 s CPU, 157 MB
   noise:
+    runtime: 5 * attempt
+  # metrics 1.3 s wall, 44 MB; figures 7-11 s wall, 90-103 MB; summary as metrics
+  metrics:
+    runtime: 5 * attempt
+  summary:
+    runtime: 5 * attempt
+  scenario_figure:
+    runtime: 5 * attempt
+  estimate_figure:
+    runtime: 5 * attempt
+  fig7a_convergence:
+    runtime: 5 * attempt
+  fig4_signal:
+    runtime: 5 * attempt
+  fig5_effect_index:
     runtime: 5 * attempt
 
 # Short jobs run together in one SLURM job instead of each waiting in the queue:
