@@ -59,21 +59,23 @@ set-resources:
   # 6.8 s wall, 1.4 s CPU, 157 MB
   noise:
     runtime: 5 * attempt
-  # metrics 1.3 s wall, 44 MB; figures 7-11 s wall, 90-103 MB; summary as metrics
+  # metrics 1.3 s wall, 44 MB; figures 7-11 s wall, 90-103 MB; summary as metrics. A group
+  # job asks for the sum of its jobs' runtimes (over its 2 cores): the report group of the
+  # paper's study, about 55 of these, gets about 1 h.
   metrics:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   summary:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   scenario_figure:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   estimate_figure:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   fig7a_convergence:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   fig4_signal:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
   fig5_effect_index:
-    runtime: 5 * attempt
+    runtime: 2 * attempt
 
 # Short jobs run together in one SLURM job instead of each waiting in the queue:
 # - signal: the rail profile of a spectrum, the passes of every scenario on it and their
