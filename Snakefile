@@ -7,6 +7,7 @@
 #   snakemake --cores 2 scenario_noise5                  # one scenario
 #   snakemake --cores 2 --configfile config/ci.yaml      # the short CI study
 #   snakemake --report results/report.html               # every figure with its caption
+#   snakemake --cores 2 field                            # the field study (config/field.yaml)
 #
 # A --configfile is laid over config/config.yaml (it holds only what differs; a scenario grid
 # it gives replaces the default one), --config key=value changes single entries; the result
@@ -26,6 +27,7 @@ include: "workflow/rules/simulate.smk"
 include: "workflow/rules/estimate.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/summary.smk"
+include: "workflow/rules/field.smk"
 
 
 rule all:

@@ -50,3 +50,14 @@ scenarios:
 figures:
   speeds: [speed360]
   noise: [noise5]
+
+# The field study's CI variant (snakemake --cores 2 --configfile config/ci.yaml field): three
+# of its scenarios on the short track, one realisation, the reduced GA above; 1-3 defects fit
+# on its 20 units.
+field:
+  realisations: 1
+  select: [ideal, pads_p10, field]
+  damage:
+    count: [1, 3]
+  figures:
+    pod: [ideal, pads_p10, field]

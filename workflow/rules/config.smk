@@ -15,6 +15,8 @@ from snakemake.utils import update_config
 
 
 configfile: "config/config.yaml"
+# The field study's defaults (its `field:` section), layered the same way.
+configfile: "config/field.yaml"
 
 
 # Keys whose value a --configfile replaces instead of merging into.

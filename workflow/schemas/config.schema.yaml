@@ -14,6 +14,7 @@ required:
   - ga
   - scenarios
   - figures
+  - field
 
 $defs:
   damage_spec:
@@ -75,6 +76,197 @@ $defs:
         $ref: "#/$defs/damage_spec"
       paper_E:
         $ref: "#/$defs/paper_E"
+
+  field_measure:
+    description: >-
+      Options of cmdea measure (the measurement chain of a campaign), by their long names with
+      _ for -; null drops an option the defaults give.
+    type: object
+    additionalProperties: false
+    properties:
+      noise_level:
+        description: The paper's white noise, this share of the clean RMS (0.01 = 1 %).
+        type: [number, "null"]
+        minimum: 0
+        maximum: 1
+      noise_density:
+        description: Sensor noise density, m/s^2/sqrt(Hz).
+        type: [number, "null"]
+        minimum: 0
+      lowpass_hz:
+        description: Sensor and anti-aliasing low-pass, -3 dB frequency (Hz).
+        type: [number, "null"]
+        exclusiveMinimum: 0
+      profile_error_mm:
+        description: RMS error of the recording car's profile (mm).
+        type: [number, "null"]
+        minimum: 0
+      profile_min_wavelength_m:
+        description: Shortest wavelength the recording car reports (m).
+        type: [number, "null"]
+        exclusiveMinimum: 0
+      profile_offset_m:
+        description: Longitudinal registration error of the profile (m).
+        type: [number, "null"]
+      speed_error:
+        description: Odometer error E, the file says v (1 + E) (0.005 = +0.5 %).
+        type: [number, "null"]
+        exclusiveMinimum: -1
+        maximum: 1
+  field_truth_entry:
+    description: >-
+      A model parameter of the truth: {value: ...} or a bare number as in config/model.yaml,
+      or {factor: f}, f times the estimator model's value.
+    oneOf:
+      - type: [number, string]
+      - type: object
+        required: [value]
+        properties:
+          value: {}
+          unit: {type: string}
+          source: {type: string}
+        additionalProperties: false
+      - type: object
+        required: [factor]
+        properties:
+          factor: {type: number, exclusiveMinimum: 0}
+        additionalProperties: false
+  field_scatter:
+    type: object
+    additionalProperties: false
+    required: [cov, correlation_length_m]
+    properties:
+      cov: {type: number, minimum: 0}
+      correlation_length_m: {type: number, exclusiveMinimum: 0}
+  field_truth:
+    description: >-
+      What the truth model differs by (for cmdea simulate only): entries of config/model.yaml's
+      sections, and variability (track scatter, seeded by the realisation).
+    type: object
+    propertyNames: {pattern: "^[a-z][a-z_]*$"}
+    properties:
+      variability:
+        type: object
+        additionalProperties: false
+        properties:
+          rail_pad.stiffness: {$ref: "#/$defs/field_scatter"}
+          rail_pad.damping: {$ref: "#/$defs/field_scatter"}
+          ca_mortar.stiffness_per_length: {$ref: "#/$defs/field_scatter"}
+          ca_mortar.damping_per_length: {$ref: "#/$defs/field_scatter"}
+    additionalProperties:
+      type: object
+      propertyNames: {pattern: "^[a-z][a-z0-9_]*$"}
+      additionalProperties: {$ref: "#/$defs/field_truth_entry"}
+  field_scenario:
+    type: object
+    additionalProperties: false
+    properties:
+      description: {type: string}
+      truth: {$ref: "#/$defs/field_truth"}
+      lead_in_m:
+        description: m of approach the truth pass runs before the estimator's pass.
+        type: number
+        minimum: 0
+        default: 0
+      measure: {$ref: "#/$defs/field_measure"}
+      estimator_model:
+        description: The model file cmdea estimate believes (default field.estimator_model).
+        type: string
+        minLength: 1
+      methods:
+        type: array
+        items: {$ref: "#/$defs/method"}
+        minItems: 1
+        uniqueItems: true
+      mismatch:
+        description: The scenario's place on a mismatch axis of the figure.
+        type: object
+        additionalProperties: false
+        required: [parameter, change, unit]
+        properties:
+          parameter: {type: string, minLength: 1}
+          change: {type: number}
+          unit: {type: string}
+  int_range:
+    type: array
+    items: {type: integer, minimum: 1}
+    minItems: 2
+    maxItems: 2
+  field:
+    description: >-
+      The field study (snakemake field): truth and belief apart, a campaign's measurement
+      chain, realisations with random damage patterns, detection metrics.
+    type: object
+    additionalProperties: false
+    required: [realisations, speed_kmh, spectrum, methods, measure, damage, scenarios, figures]
+    properties:
+      realisations:
+        description: Realisations per scenario (seeds of damage, profile, scatter, noise, GA).
+        type: integer
+        minimum: 1
+      first_realisation: {type: integer, minimum: 0, default: 1}
+      speed_kmh: {type: number, exclusiveMinimum: 0, maximum: 500}
+      spectrum:
+        type: string
+        enum: [china, german-low, german-high, none]
+      estimator_model:
+        description: The model the estimators believe (null = model_config).
+        type: [string, "null"]
+        default: null
+      methods:
+        type: array
+        items: {$ref: "#/$defs/method"}
+        minItems: 1
+        uniqueItems: true
+      select:
+        description: The scenarios to run (null = all).
+        type: [array, "null"]
+        items: {type: string}
+        minItems: 1
+        uniqueItems: true
+        default: null
+      measure: {$ref: "#/$defs/field_measure"}
+      damage:
+        type: object
+        additionalProperties: false
+        required: [count, length_units, degree, gap_units]
+        properties:
+          count: {$ref: "#/$defs/int_range"}
+          length_units: {$ref: "#/$defs/int_range"}
+          degree:
+            type: array
+            items: {type: number, exclusiveMinimum: 0, maximum: 1}
+            minItems: 2
+            maxItems: 2
+          gap_units: {type: integer, minimum: 0}
+      quantiles:
+        type: array
+        items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+        default: [0.1, 0.9]
+      pod_bins:
+        type: array
+        items: {type: number, minimum: 0, maximum: 1}
+        minItems: 2
+        default: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+      figures:
+        type: object
+        additionalProperties: false
+        required: [reference, pod, estimate]
+        properties:
+          reference: {type: string}
+          pod: {type: array, items: {type: string}}
+          estimate:
+            type: object
+            additionalProperties: false
+            required: [scenario, method]
+            properties:
+              scenario: {type: string}
+              method: {$ref: "#/$defs/method"}
+      scenarios:
+        type: object
+        minProperties: 1
+        propertyNames: {pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
+        additionalProperties: {$ref: "#/$defs/field_scenario"}
 
 properties:
   model_config:
@@ -146,3 +338,5 @@ properties:
       speeds: {$ref: "#/$defs/scenario_names"}
       spectra: {$ref: "#/$defs/scenario_names"}
       noise: {$ref: "#/$defs/scenario_names"}
+  field:
+    $ref: "#/$defs/field"
