@@ -28,6 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "workflow" / "schemas" / "config.schema.yaml"
 SCRIPTS = ROOT / "workflow" / "scripts"
 CONFIGS = {"default": ROOT / "config" / "config.yaml", "ci": ROOT / "config" / "ci.yaml"}
+# Loaded after config/config.yaml as the defaults of its `field:` section (config.smk).
+FIELD_DEFAULTS = ROOT / "config" / "field.yaml"
 
 
 def _load(path: Path) -> dict:
@@ -43,7 +45,7 @@ def validator():
 
 @pytest.fixture(scope="module")
 def default_config() -> dict:
-    return _load(CONFIGS["default"])
+    return _layered("default")
 
 
 def _merged(base: dict, layer: dict) -> dict:
@@ -59,9 +61,9 @@ def _merged(base: dict, layer: dict) -> dict:
 
 
 def _layered(name: str) -> dict:
-    """The configuration a study runs with: config/config.yaml with the named file laid over
-    it, the scenario grid replaced whole (workflow/rules/config.smk)."""
-    base = _load(CONFIGS["default"])
+    """The configuration a study runs with: config/config.yaml and config/field.yaml with the
+    named file laid over them, the scenario grid replaced whole (workflow/rules/config.smk)."""
+    base = _merged(_load(CONFIGS["default"]), _load(FIELD_DEFAULTS))
     if name == "default":
         return base
     layer = _load(CONFIGS[name])
@@ -501,3 +503,133 @@ def test_run_killed_mid_estimation_resumes_to_the_same_metrics(tmp_path, uninter
     assert rerun.returncode == 0, err[-3000:]
     assert _table_without_times(directory / TINY_TABLE) == uninterrupted_table
     assert not [p for p in results.rglob("*") if p.name.endswith(".tmp")]
+
+
+# ------------------------------------------------------------------------------- field study
+def _field_script(name: str):
+    """A field-study script of workflow/scripts as a module (they import their siblings)."""
+    import importlib
+
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(SCRIPTS))
+
+
+def test_field_grid_validates_and_names_model_parameters(default_config):
+    """The default field grid has the issue's scenarios, and every truth entry resolves to a
+    model the package accepts (factors against the nominal model)."""
+    field = default_config["field"]
+    scenarios = field["scenarios"]
+    assert {"ideal", "pads_m20", "pads_m10", "pads_p10", "pads_p20", "mortar_m10", "mortar_p10",
+            "primary_m10", "primary_p10", "carbody_p10", "speed_m05", "speed_p05", "profile01",
+            "profile03", "leadin", "lowpass", "field"} <= set(scenarios)
+    assert "regular" in scenarios["ideal"]["methods"]
+    assert all("regular" not in s.get("methods", field["methods"])
+               for n, s in scenarios.items() if n != "ideal")
+    truth = _field_script("field_truth")
+    for name, scenario in scenarios.items():
+        config = truth.truth_config(str(ROOT / "config" / "model.yaml"),
+                                    scenario.get("truth", {}), name, 11)
+        assert name in str(config) or not scenario.get("truth"), name
+    pads = truth.truth_config(str(ROOT / "config" / "model.yaml"),
+                              scenarios["pads_p10"]["truth"], "pads_p10", 11)
+    assert pads["rail_pad"]["stiffness"]["value"] == pytest.approx(6.6e7)
+    field_cfg = truth.truth_config(str(ROOT / "config" / "model.yaml"),
+                                   scenarios["field"]["truth"], "field", 11)
+    assert field_cfg["variability"]["seed"] == 11
+    assert field_cfg["irregularity"]["roughness"]["value"] == "iso3095"
+
+
+def test_field_truth_refuses_an_unknown_parameter():
+    truth = _field_script("field_truth")
+    with pytest.raises(ValueError, match="truth.rail_pad.stifness"):
+        truth.truth_config(str(ROOT / "config" / "model.yaml"),
+                           {"rail_pad": {"stifness": {"factor": 1.1}}}, "bad", 1)
+
+
+FIELD_BAD = {
+    "no realisations": (("field", "realisations"), 0, "realisations"),
+    "unknown measure option": (("field", "scenarios", "lowpass", "measure"),
+                               {"lowpass_hz": 2000, "noise_lvl": 0.01}, "noise_lvl"),
+    "negative lead-in": (("field", "scenarios", "leadin", "lead_in_m"), -5, "lead_in_m"),
+    "zero factor": (("field", "scenarios", "pads_p10", "truth"),
+                    {"rail_pad": {"stiffness": {"factor": 0}}}, "stiffness"),
+    "negative profile error": (("field", "scenarios", "profile03", "measure"),
+                               {"profile_error_mm": -0.3}, "profile_error_mm"),
+    "negative scatter cov": (("field", "scenarios", "field", "truth", "variability"),
+                             {"rail_pad.stiffness": {"cov": -0.1, "correlation_length_m": 0.65}},
+                             "cov"),
+    "unknown method": (("field", "methods"), ["improved", "ours"], "methods"),
+    "misspelt scenario key": (("field", "scenarios", "ideal", "mesure"), {}, "mesure"),
+    "degree above 1": (("field", "damage", "degree"), [0.1, 1.5], "degree"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FIELD_BAD))
+def test_schema_refuses_bad_field_entry(validator, default_config, case):
+    path, value, key = FIELD_BAD[case]
+    errors = list(validator.iter_errors(_set(default_config, path, value)))
+    assert errors, f"{case} was accepted"
+    assert any(key in e.message or key in [str(p) for p in e.absolute_path]
+               or key in str(e.instance) for e in errors)
+
+
+def test_field_dry_run_on_the_ci_variant():
+    """The CI variant's field DAG: its three scenarios, one realisation, the reduced GA, the
+    refined estimator starting from the improved one, regular only in the ideal scenario."""
+    result = _snakemake("field", "--forceall", "--configfile", "config/ci.yaml", "--printshellcmds")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert "results/ci/field/summary.csv" in output
+    assert "results/ci/field/estimate/pads_p10/refined_r1.h5" in output
+    assert "--start results/ci/field/estimate/pads_p10/improved_r1.h5" in output
+    assert "results/ci/field/estimate/ideal/regular_r1.h5" in output
+    assert "estimate/field/regular" not in output and "mortar_m10" not in output
+    assert "--generations 30" in output and "--lead-in-m 65" in output
+    assert "--noise-level 0.05 --lowpass-hz 2000" in output
+    assert "results/ci/estimate/" not in output  # the paper's study is not part of it
+
+
+def test_field_dry_run_refuses_an_unknown_selected_scenario():
+    result = _snakemake("field", "--configfile", "config/ci.yaml", "--config",
+                        "field={select: [ideal, nope]}")
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert "field.select: 'nope' is not a field scenario" in output
+
+
+def test_field_damage_draw_is_deterministic_and_in_range():
+    damage = _field_script("field_damage")
+    for seed in range(200):
+        defects = damage.draw_pattern(np.random.default_rng(seed), 100, (3, 6), (1, 3),
+                                      (0.1, 1.0), 3)
+        again = damage.draw_pattern(np.random.default_rng(seed), 100, (3, 6), (1, 3),
+                                    (0.1, 1.0), 3)
+        assert defects == again
+        assert 3 <= len(defects) <= 6
+        for d in defects:
+            assert 1 <= d["length_units"] <= 3 and 0.1 <= d["degree"] <= 1.0
+            assert 1 <= d["first_unit"] and d["first_unit"] + d["length_units"] - 1 <= 100
+        for a, b in zip(defects, defects[1:], strict=False):
+            assert b["first_unit"] - (a["first_unit"] + a["length_units"]) >= 3
+    spec = damage.damage_spec(defects)
+    assert len(spec.split(",")) == sum(d["length_units"] for d in defects)
+
+
+def test_field_damage_script_records_the_draw(tmp_path):
+    out, spec = tmp_path / "r1.json", tmp_path / "r1.txt"
+    args = ["--seed", "13", "--units", "20", "--count", "1", "3", "--length-units", "1", "3",
+            "--degree", "0.1", "1", "--gap-units", "3"]
+    result = _run("field_damage.py", *args, "-o", str(out), "--spec", str(spec))
+    assert result.returncode == 0, result.stderr
+    record = json.loads(out.read_text())
+    assert record["seed"] == 13 and spec.read_text().strip() == record["spec"]
+    again = tmp_path / "again.json"
+    assert _run("field_damage.py", *args, "-o", str(again)).returncode == 0
+    assert json.loads(again.read_text()) == record
+    crowded = _run("field_damage.py", *args[:4], "--count", "9", "9", *args[7:],
+                   "-o", str(tmp_path / "no.json"))
+    assert crowded.returncode == 2 and "--count" in crowded.stderr
+    assert not (tmp_path / "no.json").exists()
