@@ -21,7 +21,7 @@
 # profile (10 r), the track scatter (10 r + 1), the measurement chain (10 r + 2) and the GA (r).
 
 field:
-  realisations: 3
+  realisations: 2
   first_realisation: 1
   speed_kmh: 300
   spectrum: china
