@@ -5,106 +5,7 @@
 # metrics over the realisations, the summary table and the figures. Every file lies below
 # results/field/; the paper's study is untouched.
 
-import json
-import shlex
 
-FIELD = config["field"]
-FIELD_DIR = f"{RESULTS}/field"
-FIELD_SCENARIOS = FIELD["scenarios"]
-FIELD_RUN = list(FIELD["select"] or FIELD_SCENARIOS)
-REALISATIONS = list(
-    range(FIELD["first_realisation"], FIELD["first_realisation"] + FIELD["realisations"])
-)
-
-
-def field_seed(realisation, stream: str) -> int:
-    """The seed of one random draw of a realisation: each draw its own integer, so that no two
-    draws of the package (which seeds numpy Generators with the integer) share a stream."""
-    return 10 * int(realisation) + {"profile": 0, "scatter": 1, "measure": 2, "damage": 3}[stream]
-
-
-def field_estimator_model(name: str) -> str:
-    return FIELD_SCENARIOS[name].get("estimator_model") or FIELD["estimator_model"] or MODEL_CONFIG
-
-
-def field_methods(name: str) -> list[str]:
-    chosen = FIELD_SCENARIOS[name].get("methods", FIELD["methods"])
-    return [m for m in METHOD_ORDER if m in chosen]
-
-
-def field_measure(name: str) -> dict:
-    """The scenario's cmdea measure options over the study's, a null dropping one."""
-    options = {**FIELD["measure"], **FIELD_SCENARIOS[name].get("measure", {})}
-    return {k: v for k, v in options.items() if v is not None}
-
-
-def _check_field() -> None:
-    """Cross-references of the field section; a WorkflowError names the key."""
-    for key, names in (("field.select", FIELD_RUN), ("field.figures.pod", FIELD["figures"]["pod"]),
-                       ("field.figures.reference", [FIELD["figures"]["reference"]]),
-                       ("field.figures.estimate.scenario",
-                        [FIELD["figures"]["estimate"]["scenario"]])):
-        for name in names:
-            if name not in FIELD_SCENARIOS:
-                raise WorkflowError(f"{key}: {name!r} is not a field scenario "
-                                    f"(field.scenarios: {', '.join(FIELD_SCENARIOS)})")
-    for name in FIELD_SCENARIOS:
-        path = field_estimator_model(name)
-        if not Path(path).is_file():
-            raise WorkflowError(f"field.scenarios.{name}.estimator_model: {path} does not exist")
-    low, high = FIELD["damage"]["degree"]
-    if low > high:
-        raise WorkflowError(f"field.damage.degree: [{low}, {high}] is not an interval")
-    for key in ("count", "length_units"):
-        low, high = FIELD["damage"][key]
-        if low > high:
-            raise WorkflowError(f"field.damage.{key}: [{low}, {high}] is not an interval")
-
-
-_check_field()
-
-
-def _field_n_estimated() -> int:
-    """Estimated units of the track (the truth has the estimator model's geometry)."""
-    from cmdea.config import load_config, model_parameters
-
-    return model_parameters(load_config(MODEL_CONFIG)).geometry.n_estimated
-
-
-def _field_unit_length() -> float:
-    from cmdea.config import load_config, model_parameters
-
-    return model_parameters(load_config(MODEL_CONFIG)).geometry.unit_length
-
-
-wildcard_constraints:
-    fscenario=_alternatives(FIELD_SCENARIOS),
-    realisation=r"\d+",
-
-
-# ---------------------------------------------------------------------------------- file names
-def field_file(kind: str, name: str, realisation, ext: str = "h5") -> str:
-    return f"{FIELD_DIR}/{kind}/{name}_r{realisation}.{ext}"
-
-
-def field_estimate(name: str, method: str, realisation) -> str:
-    return f"{FIELD_DIR}/estimate/{name}/{method}_r{realisation}.h5"
-
-
-def field_metrics(name: str, method: str) -> str:
-    return f"{FIELD_DIR}/metrics/{name}/{method}.json"
-
-
-FIELD_FIGURES = [f"{FIELD_DIR}/figures/{n}.{ext}" for n in ("mismatch", "pod", "estimate")
-                 for ext in ("png", "pdf")]
-
-
-def field_targets() -> list[str]:
-    return [f"{FIELD_DIR}/summary.csv", f"{FIELD_DIR}/summary.md", f"{FIELD_DIR}/pod.csv",
-            *FIELD_FIGURES]
-
-
-# -------------------------------------------------------------------------------------- rules
 rule field:
     """The whole field study: summary table, POD table and figures."""
     localrule: True
@@ -181,11 +82,6 @@ rule field_simulate:
         " --damage \"$(cat {input.damage})\" -o {output} > {log} 2>&1"
 
 
-def _measure_options(wildcards) -> str:
-    return " ".join(f"--{k.replace('_', '-')} {v}" for k, v in field_measure(wildcards.fscenario)
-                    .items())
-
-
 rule field_measure:
     """The campaign's record of the truth pass (sensor, odometer, recording car); the truth
     kept in /truth."""
@@ -206,14 +102,6 @@ rule field_measure:
         seed=lambda w: field_seed(w.realisation, "measure"),
     shell:
         "cmdea measure {input} {params.options} --seed {params.seed} -o {output} > {log} 2>&1"
-
-
-def _field_estimate_inputs(wildcards) -> dict:
-    out = {"measured": field_file("measure", wildcards.fscenario, wildcards.realisation),
-           "model": field_estimator_model(wildcards.fscenario), "defaults": DEFAULT_MODEL}
-    if wildcards.method == "refined" and "improved" in field_methods(wildcards.fscenario):
-        out["start"] = field_estimate(wildcards.fscenario, "improved", wildcards.realisation)
-    return out
 
 
 rule field_estimate:
@@ -243,15 +131,6 @@ rule field_estimate:
         "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
         " --seed {wildcards.realisation} {params.generations} {params.start}"
         " --threshold {params.threshold} --quiet -o {output} > {log} 2>&1"
-
-
-def _field_metrics_inputs(wildcards) -> dict:
-    name, method = wildcards.fscenario, wildcards.method
-    out = {"estimates": [field_estimate(name, method, r) for r in REALISATIONS],
-           **script_inputs("field_metrics.py")}
-    if method == "refined" and "improved" in field_methods(name):
-        out["starts"] = [field_estimate(name, "improved", r) for r in REALISATIONS]
-    return out
 
 
 rule field_metrics:
@@ -320,7 +199,7 @@ rule field_figures:
         reference=FIELD["figures"]["reference"],
         pod=",".join(n for n in FIELD["figures"]["pod"] if n in FIELD_RUN),
         threshold=config["detection_threshold"],
-        outdir=f"{FIELD_DIR}/figures",
+        outdir=lambda w, output: str(Path(output[0]).parent),
     shell:
         "python {input.script} --summary {input.summary} --pod {input.pod}"
         " --mismatch {params.mismatch} --reference {params.reference} --pod-scenarios"
