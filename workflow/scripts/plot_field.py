@@ -76,11 +76,13 @@ def pod_figure(pod: pd.DataFrame, scenarios: list[str]):
                              sharey=True)
     for ax, method in zip(axes[0], methods, strict=True):
         for scenario in scenarios:
-            rows = pod[(pod["method"] == method) & (pod["scenario"] == scenario)]
+            rows = pod[(pod["method"] == method) & (pod["scenario"] == scenario)
+                       & pod["pod"].notna()]  # an empty bin has no rate: the line skips it
             if rows.empty:
                 continue
             centre = 0.5 * (rows["degree_low"] + rows["degree_high"])
-            ax.plot(centre, rows["pod"], marker="o", label=scenario)
+            ax.plot(centre, rows["pod"], marker="o", alpha=0.8,
+                    label=f"{scenario} ({int(rows['units'].sum())} damaged units)")
         ax.axhline(0.9, color="grey", lw=0.8, ls="--")
         ax.set_title(_label(method))
         ax.set_xlabel("true disengagement degree d (bin centre)")
