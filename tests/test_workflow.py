@@ -633,3 +633,35 @@ def test_field_damage_script_records_the_draw(tmp_path):
                    "-o", str(tmp_path / "no.json"))
     assert crowded.returncode == 2 and "--count" in crowded.stderr
     assert not (tmp_path / "no.json").exists()
+
+
+def test_field_metrics_and_summary_on_small_estimates(tmp_path):
+    """field_metrics.py and field_summary.py on two realisations: the false alarms and the km
+    of healthy track summed, E's median, and the columns of the table."""
+    files = []
+    for seed, offset in ((1, 0.0), (2, 0.1)):
+        estimate = TRUTH.copy()
+        estimate[0] = offset  # a false alarm in realisation 2 only (unit 1 is healthy)
+        path = tmp_path / f"refined_r{seed}.h5"
+        _write_estimate(path, estimate, seed, "refined")
+        files.append(str(path))
+    metrics = tmp_path / "refined.json"
+    result = _run("field_metrics.py", "--scenario", "pads_p10", "--method", "refined",
+                  "--unit-length-m", "0.65", "-o", str(metrics), "--", *files)
+    assert result.returncode == 0, result.stderr
+    runs = json.loads(metrics.read_text())["runs"]
+    assert [r["false_alarms"] for r in runs] == [0, 1]
+    assert runs[0]["healthy_km"] == pytest.approx(16 * 0.65 / 1000)
+    out = {k: tmp_path / f"s.{k}" for k in ("csv", "md", "pod")}
+    result = _run("field_summary.py", str(metrics), "--pod-bins", "0.1", "0.5", "1.0",
+                  "--csv", str(out["csv"]), "--md", str(out["md"]), "--pod", str(out["pod"]))
+    assert result.returncode == 0, result.stderr
+    with open(out["csv"], newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 1 and rows[0]["realisations"] == "2"
+    assert int(rows[0]["false_alarms"]) == 1
+    assert float(rows[0]["healthy_km"]) == pytest.approx(2 * 16 * 0.65 / 1000)
+    assert float(rows[0]["E"]) == pytest.approx(0.5 * 0.1 / N_UNITS)  # median of 0, 0.005
+    assert {"d90", "d90_empirical", "bias", "rms", "coverage", "wall_time_s", "E_q10",
+            "E_q90"} <= set(rows[0])
+    assert out["md"].read_text().startswith("| scenario | method | realisations | E |")
