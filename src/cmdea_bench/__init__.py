@@ -21,6 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cmdea.hdf5io import read_estimate
 from cmdea.vehicle import FIRST_WHEELSET_DOF
 
 # Every target and reference figure of the report, with its unit and where it comes from.
@@ -168,15 +169,13 @@ def _estimation_run(method: str, damage: str, progress) -> dict:
             env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
         )
         wall = time.perf_counter() - t0
-        import h5py
-
-        with h5py.File(out, "r") as fh:
-            return {
-                "wall_time_s_process": wall,
-                "wall_time_s_estimation": float(fh.attrs["wall_time_s"]),
-                "E": float(fh.attrs["E"]),
-                "n_forward_evaluations": int(fh.attrs["n_forward_evaluations"]),
-            }
+        attrs = read_estimate(out)["attrs"]
+        return {
+            "wall_time_s_process": wall,
+            "wall_time_s_estimation": float(attrs["wall_time_s"]),
+            "E": float(attrs["E"]),
+            "n_forward_evaluations": int(attrs["n_forward_evaluations"]),
+        }
 
 
 def _forward_report(model, progress) -> dict:

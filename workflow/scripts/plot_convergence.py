@@ -7,7 +7,6 @@ damaged units, for the median-E run of a scenario and method.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import matplotlib
 
@@ -80,19 +79,14 @@ def plot_convergence(metrics_path: str, threshold: float = DETECTION_THRESHOLD) 
     return fig
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("metrics", help="JSON of metrics.py")
     parser.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD)
-    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
-    args = parser.parse_args(argv)
-    try:
-        fig = plot_convergence(args.metrics, args.threshold)
-    except (OSError, KeyError, ValueError) as exc:
-        print(f"plot_convergence: error: {exc}", file=sys.stderr)
-        return 2
-    wfio.save_figure(fig, args.output)
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return wfio.figure_main("plot_convergence", __doc__, _inputs,
+                            lambda args: plot_convergence(args.metrics, args.threshold), argv)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ each bar labelled with its share of eu_1.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import matplotlib
 
@@ -74,18 +73,13 @@ def plot_effect_index(path: str) -> plt.Figure:
     return fig
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("effect", help="EFFECT.h5 of cmdea effect-index")
-    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
-    args = parser.parse_args(argv)
-    try:
-        fig = plot_effect_index(args.effect)
-    except (OSError, KeyError, ValueError) as exc:
-        print(f"plot_effect_index: error: {exc}", file=sys.stderr)
-        return 2
-    wfio.save_figure(fig, args.output)
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return wfio.figure_main("plot_effect_index", __doc__, _inputs,
+                            lambda args: plot_effect_index(args.effect), argv)
 
 
 if __name__ == "__main__":

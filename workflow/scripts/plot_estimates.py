@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import math
 import re
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -76,21 +75,19 @@ def plot_estimates(metrics_paths: list[str], title: str | None = None) -> plt.Fi
     return fig
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("metrics", nargs="+", help="JSON files of metrics.py, one per panel")
     parser.add_argument("--title", help="figure title (default: from the output name)")
-    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
-    args = parser.parse_args(argv)
-    try:
-        title = args.title or figure_title(args.output[0],
-                                           [wfio.load_metrics(p) for p in args.metrics])
-        fig = plot_estimates(args.metrics, title)
-    except (OSError, KeyError, ValueError) as exc:
-        print(f"plot_estimates: error: {exc}", file=sys.stderr)
-        return 2
-    wfio.save_figure(fig, args.output)
-    return 0
+
+
+def _figure(args: argparse.Namespace) -> plt.Figure:
+    title = args.title or figure_title(args.output[0],
+                                       [wfio.load_metrics(p) for p in args.metrics])
+    return plot_estimates(args.metrics, title)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return wfio.figure_main("plot_estimates", __doc__, _inputs, _figure, argv)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
 """Paper Fig. 4: the simulated ('measured') front-wheel acceleration of one pass.
 
+A simulated file (``cmdea simulate`` / ``cmdea noise``) or a measured one (``cmdea measure``,
+the truth read from its ``/truth``).
+
 Top: wheel acceleration against the front wheel's position, the estimated section shaded.
 Bottom: the disengagement degree of every estimated unit on the same position axis.
 
@@ -9,7 +12,6 @@ Bottom: the disengagement degree of every estimated unit on the same position ax
 from __future__ import annotations
 
 import argparse
-import sys
 
 import matplotlib
 
@@ -18,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import wfio  # noqa: E402
 
-from cmdea.hdf5io import read_measured  # noqa: E402
+from cmdea.hdf5io import read_measured, read_truth  # noqa: E402
 from cmdea.metrics import DETECTION_THRESHOLD  # noqa: E402
 
 
@@ -35,15 +37,15 @@ def damaged_runs(estimated: np.ndarray, threshold: float) -> list[tuple[int, int
 
 def plot_signal(path: str, threshold: float = DETECTION_THRESHOLD) -> plt.Figure:
     measured = read_measured(path)
-    attrs = measured["attrs"]
     position = measured["signal/position_m"]
     acceleration = measured["signal/wheel_acceleration"]
     acc_units = measured["units"]["signal/wheel_acceleration"] or "m/s^2"
-    estimated = measured["track/estimated_damage"]
-    if estimated is None:
-        raise ValueError(f"{path}: dataset /track/estimated_damage is missing")
-    unit_length = float(attrs["unit_length_m"])
-    start = int(attrs["first_estimated_unit"]) * unit_length
+    truth = read_truth(path)  # /track of a simulated file, /truth of a measured one
+    if truth is None:
+        raise ValueError(f"{path}: holds no truth (/track/estimated_damage) to draw")
+    estimated, sim = truth["estimated_damage"], truth["attrs"]
+    unit_length = float(sim["unit_length_m"])
+    start = int(sim["first_estimated_unit"]) * unit_length
     edges = start + unit_length * np.arange(estimated.size + 1)
 
     fig, (ax, axd) = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True,
@@ -54,9 +56,12 @@ def plot_signal(path: str, threshold: float = DETECTION_THRESHOLD) -> plt.Figure
             a.axvspan(edges[i], edges[i + 1], color="tab:red", alpha=0.25, lw=0, zorder=1)
     ax.plot(position, acceleration, color="tab:blue", lw=0.6, label="front wheel")
     ax.set_ylabel(f"wheel acceleration ({acc_units.replace('^2', '²')})")
-    noise = float(attrs.get("noise_level", 0.0) or 0.0)
-    title = (f"Fig. 4: simulated ('measured') wheel acceleration, {attrs['speed_kmh']:g} km/h, "
-             f"{wfio.SPECTRUM_LABELS.get(str(attrs['spectrum']), attrs['spectrum'])}")
+    # a simulated file's noise, or the noise the sensor of a measured one added (NaN: none)
+    noise = measured["attrs"].get("noise_level", sim.get("measure_noise_level")) or 0.0
+    noise = float(noise) if np.isfinite(noise) else 0.0
+    what = "measured (cmdea measure)" if "measure_seed" in sim else "simulated ('measured')"
+    title = (f"Fig. 4: {what} wheel acceleration, {sim['speed_kmh']:g} km/h, "
+             f"{wfio.SPECTRUM_LABELS.get(str(sim['spectrum']), sim['spectrum'])}")
     if noise > 0:
         title += f", {100 * noise:g} % noise"
     ax.set_title(title, fontsize=10)
@@ -79,19 +84,15 @@ def plot_signal(path: str, threshold: float = DETECTION_THRESHOLD) -> plt.Figure
     return fig
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("measured", help="MEASURED.h5 of cmdea simulate")
+def _inputs(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("measured", help="simulated or measured HDF5 file (cmdea simulate, "
+                        "cmdea noise, cmdea measure)")
     parser.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD)
-    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
-    args = parser.parse_args(argv)
-    try:
-        fig = plot_signal(args.measured, args.threshold)
-    except (OSError, KeyError, ValueError) as exc:
-        print(f"plot_signal: error: {exc}", file=sys.stderr)
-        return 2
-    wfio.save_figure(fig, args.output)
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return wfio.figure_main("plot_signal", __doc__, _inputs,
+                            lambda args: plot_signal(args.measured, args.threshold), argv)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Shared helpers of the workflow scripts: atomic text and figure files, labels.
+"""Shared helpers of the workflow scripts: atomic text and figure files, labels, the figure
+scripts' command line.
 
 A script that fails leaves no output behind: every file is written through
 :func:`cmdea.hdf5io.atomic_path` (a temporary name in the target directory, renamed once
@@ -7,9 +8,11 @@ complete). HDF5 files are read with :mod:`cmdea.hdf5io` alone.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
-from collections.abc import Iterable
+import sys
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +59,25 @@ def save_figure(fig: Any, paths: Iterable[str | Path], dpi: int = 150) -> None:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=dpi,
                         bbox_inches="tight")
+
+
+def figure_main(name: str, doc: str, add_inputs: Callable[[argparse.ArgumentParser], None],
+                make_figure: Callable[[argparse.Namespace], Any],
+                argv: list[str] | None = None) -> int:
+    """The command line of a figure script: its inputs (``add_inputs``), ``-o`` with one or
+    more figure files; a figure that cannot be made (missing or malformed input) is a one-line
+    error naming the script, exit status 2 and no file."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    add_inputs(parser)
+    parser.add_argument("-o", "--output", nargs="+", required=True, help="PNG, PDF, ...")
+    args = parser.parse_args(argv)
+    try:
+        fig = make_figure(args)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
+    save_figure(fig, args.output)
+    return 0
 
 
 def finite_or_none(value: Any) -> float | None:
