@@ -102,6 +102,14 @@ def _optional(fh: h5py.File, name: str) -> np.ndarray | None:
     return fh[name][()] if name in fh else None
 
 
+def _copy_into(src: h5py.File, dst: h5py.Group) -> None:
+    """Everything of ``src``, its root attributes and its groups, into ``dst``."""
+    for key, value in src.attrs.items():
+        dst.attrs[key] = value
+    for name in src:
+        src.copy(src[name], dst, name=name)
+
+
 def _write_root(fh: h5py.File, config_text: str, attrs: dict) -> None:
     fh.attrs["config"] = config_text
     for key, value in attrs.items():
@@ -249,10 +257,7 @@ def write_noisy(source: str | Path, path: str | Path, *, noisy, noise_attrs: dic
     source = Path(source)
     with open_input(source) as src, atomic_h5(path) as dst:
         _require(src, source, ("signal/wheel_acceleration",))
-        for key, value in src.attrs.items():
-            dst.attrs[key] = value
-        for name in src:
-            src.copy(src[name], dst, name=name)
+        _copy_into(src, dst)
         clean = dst["signal/wheel_acceleration"][()]
         rate = dst["signal/wheel_acceleration"].attrs["sampling_rate_hz"]
         del dst["signal/wheel_acceleration"]
@@ -304,12 +309,9 @@ def write_campaign(
                       description="longitudinal level as the recording car reports it, "
                       "positive downward")
         truth = dst.create_group("truth")
-        for key, value in src.attrs.items():
-            truth.attrs[key] = value
+        _copy_into(src, truth)
         for key, value in truth_attrs.items():
             truth.attrs[key] = value
-        for name in src:
-            src.copy(src[name], truth, name=name)
 
 
 def read_truth(path: str | Path) -> dict | None:

@@ -171,16 +171,24 @@ def sample_profile(
             f"for spectrum {spectrum!r}; got {spacing_m}"
         )
 
-    n_points = int(math.floor(length_m / spacing_m + 1e-9)) + 1
-    x = np.arange(n_points) * spacing_m
-    if abs(x[-1] - length_m) <= 1e-9 * length_m:
-        x[-1] = length_m
+    x = _sample_positions(length_m, spacing_m)
+    n_points = x.size
     if spectrum == "none":
         return x, np.zeros(n_points)
 
     n_fft = _fft_length(spectrum, n_points, spacing_m)
     power = _line_power(lambda f: _cumulative_power(spectrum, f), n_fft, spacing_m)
     return x, _random_phase_record(power, n_fft, n_points, rng)
+
+
+def _sample_positions(length_m: float, spacing_m: float) -> np.ndarray:
+    """Sample positions 0, spacing_m, ... up to length_m (m); the last one moved onto length_m
+    where rounding left it a hair short, so the profile covers the whole track."""
+    n_points = int(math.floor(length_m / spacing_m + 1e-9)) + 1
+    x = np.arange(n_points) * spacing_m
+    if abs(x[-1] - length_m) <= 1e-9 * length_m:
+        x[-1] = length_m
+    return x
 
 
 def _line_power(cumulative, n_fft: int, spacing_m: float) -> np.ndarray:
@@ -331,10 +339,8 @@ def sample_roughness(
             f"irregularity.sample_spacing: {spacing_m!r} m must be in (0, {wl / 4:g}] m, a "
             f"quarter of the shortest roughness wavelength {wl:g} m"
         )
-    n_points = int(math.floor(length_m / spacing_m + 1e-9)) + 1
-    x = np.arange(n_points) * spacing_m
-    if abs(x[-1] - length_m) <= 1e-9 * length_m:
-        x[-1] = length_m
+    x = _sample_positions(length_m, spacing_m)
+    n_points = x.size
     n_fft = max(n_points, math.ceil(_LINES_PER_F_MIN / (ROUGHNESS_F_MIN * spacing_m) - 1e-9))
     power = _line_power(lambda f: _roughness_cumulative(spectrum, f, wl), n_fft, spacing_m)
     return x, _random_phase_record(power, n_fft, n_points, rng)
