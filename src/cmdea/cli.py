@@ -438,42 +438,25 @@ def cmd_bench(args) -> None:
 
 
 # ------------------------------------------------------------------------------- parser
-def build_parser() -> argparse.ArgumentParser:
-    from cmdea.estimation import METHODS
+def _common_options(p: argparse.ArgumentParser, spectrum: bool = True,
+                    speed: bool = True) -> None:
+    """--config, and --speed, --spectrum and the irregularity --seed where asked for."""
     from cmdea.irregularity import SPECTRA
-    from cmdea.metrics import DETECTION_THRESHOLD
 
-    parser = _Parser(prog="cmdea", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"cmdea {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p.add_argument("--config", help="model YAML overriding config/model.yaml")
+    if speed:
+        p.add_argument("--speed", type=float, default=300.0, help="km/h (default 300)")
+    if spectrum:
+        p.add_argument(
+            "--spectrum",
+            default="china",
+            help=f"{' | '.join(SPECTRA)} (default china)",
+        )
+        p.add_argument("--seed", type=int, default=0, help="irregularity seed (default 0)")
 
-    def common(p, spectrum=True, speed=True):
-        p.add_argument("--config", help="model YAML overriding config/model.yaml")
-        if speed:
-            p.add_argument("--speed", type=float, default=300.0, help="km/h (default 300)")
-        if spectrum:
-            p.add_argument(
-                "--spectrum",
-                default="china",
-                help=f"{' | '.join(SPECTRA)} (default china)",
-            )
-            p.add_argument("--seed", type=int, default=0, help="irregularity seed (default 0)")
 
-    p = sub.add_parser("irregularity", help="sample a rail profile")
-    common(p, speed=False)
-    p.add_argument("-o", "--output", required=True)
-    p.set_defaults(func=cmd_irregularity)
-
-    p = sub.add_parser("simulate", help="simulate a pass: the 'measured' wheel acceleration")
-    common(p)
-    p.add_argument("--irregularity", help="HDF5 file with /irregularity/x_m and z_m")
-    p.add_argument("--damage", default="", help="unit:degree,... e.g. 11:0.2,31:0.4")
-    p.add_argument("--lead-in-m", type=float, default=0.0,
-                   help="m of approach run before the model's pass, on healthy slabs ahead of "
-                   "slab 1 (default 0: the pass starts from static equilibrium)")
-    p.add_argument("-o", "--output", required=True)
-    p.set_defaults(func=cmd_simulate)
-
+def _add_measure(sub) -> None:
+    """``cmdea measure``: the measurement chain's options."""
     p = sub.add_parser("measure", help="a campaign's record of a simulated pass: sensor, "
                        "odometer, recording car; the truth kept in /truth")
     p.add_argument("input", help="a cmdea simulate output (clean)")
@@ -497,6 +480,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_measure)
 
+
+def build_parser() -> argparse.ArgumentParser:
+    from cmdea.estimation import METHODS
+    from cmdea.metrics import DETECTION_THRESHOLD
+
+    parser = _Parser(prog="cmdea", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"cmdea {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("irregularity", help="sample a rail profile")
+    _common_options(p, speed=False)
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_irregularity)
+
+    p = sub.add_parser("simulate", help="simulate a pass: the 'measured' wheel acceleration")
+    _common_options(p)
+    p.add_argument("--irregularity", help="HDF5 file with /irregularity/x_m and z_m")
+    p.add_argument("--damage", default="", help="unit:degree,... e.g. 11:0.2,31:0.4")
+    p.add_argument("--lead-in-m", type=float, default=0.0,
+                   help="m of approach run before the model's pass, on healthy slabs ahead of "
+                   "slab 1 (default 0: the pass starts from static equilibrium)")
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_simulate)
+
+    _add_measure(sub)
+
     p = sub.add_parser("noise", help="add Gaussian noise at a fraction of the signal RMS")
     p.add_argument("input")
     p.add_argument("--level", type=float, required=True, help="0.05 = 5 %% of the RMS")
@@ -505,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_noise)
 
     p = sub.add_parser("effect-index", help="paper Fig. 5: effect of one unit with d = 1")
-    common(p)
+    _common_options(p)
     p.add_argument("--unit", type=int, help="estimated unit (default: the middle one)")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_effect_index)
