@@ -29,22 +29,8 @@ def workdir(tmp_path_factory):
 def measured(workdir):
     d, cfg = workdir
     out = d / "measured.h5"
-    assert (
-        main(
-            [
-                "simulate",
-                "--config",
-                str(cfg),
-                "--damage",
-                "4:0.5,9:1",
-                "--seed",
-                "3",
-                "-o",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert main(["simulate", "--config", str(cfg), "--damage", "4:0.5,9:1", "--seed", "3",
+                 "-o", str(out)]) == 0
     return out
 
 
@@ -58,6 +44,34 @@ def _every_dataset_has_units(fh):
         )
     )
     return missing
+
+
+def _copy_file(measured, path, names=None, edit=None):
+    """A copy of ``measured``: its root attributes and the groups or datasets ``names`` (all by
+    default), then changed by ``edit(fh)``."""
+    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in src if names is None else names:
+            src.copy(src[name], dst, name=name)
+        if edit is not None:
+            edit(dst)
+    return path
+
+
+def _estimate(measured, cfg, out, *options) -> int:
+    """The exit status of ``cmdea estimate MEASURED --config CFG OPTIONS -o OUT``."""
+    return main(["estimate", str(measured), "--config", str(cfg), *options, "-o", str(out)])
+
+
+def _assert_refused(args, field, out, capsys) -> str:
+    """``cmdea ARGS -o OUT`` exits with status 2 and one line naming ``field``, writing no OUT;
+    the line is returned."""
+    assert main([*args, "-o", str(out)]) == 2, args
+    err = capsys.readouterr().err.strip()
+    assert field in err and len(err.splitlines()) == 1, (args, err)
+    assert not out.exists()
+    return err
 
 
 def test_simulate_writes_the_documented_layout(measured):
@@ -89,22 +103,7 @@ def test_noise_then_estimate(workdir, measured):
         assert fh.attrs["snr_db"] == pytest.approx(30.46, abs=0.2)
         assert "signal/wheel_acceleration_clean" in fh
     est = d / "est.h5"
-    assert (
-        main(
-            [
-                "estimate",
-                str(noisy),
-                "--config",
-                str(cfg),
-                "--method",
-                "improved",
-                "--quiet",
-                "-o",
-                str(est),
-            ]
-        )
-        == 0
-    )
+    assert _estimate(noisy, cfg, est, "--method", "improved", "--quiet") == 0
     with h5py.File(est, "r") as fh:
         assert fh["estimate/damage"].shape == (10,)
         assert fh["estimate/history/best_objective"].shape[0] == 5
@@ -124,58 +123,15 @@ def test_noise_then_estimate(workdir, measured):
 
 def test_progress_goes_to_stderr_and_quiet_silences_it(workdir, measured, capsys):
     d, cfg = workdir
-    assert (
-        main(
-            [
-                "estimate",
-                str(measured),
-                "--config",
-                str(cfg),
-                "--generations",
-                "2",
-                "-o",
-                str(d / "e1.h5"),
-            ]
-        )
-        == 0
-    )
+    assert _estimate(measured, cfg, d / "e1.h5", "--generations", "2") == 0
     err = capsys.readouterr().err
     assert "phase 1/5" in err
-    assert (
-        main(
-            [
-                "estimate",
-                str(measured),
-                "--config",
-                str(cfg),
-                "--generations",
-                "2",
-                "--quiet",
-                "-o",
-                str(d / "e2.h5"),
-            ]
-        )
-        == 0
-    )
+    assert _estimate(measured, cfg, d / "e2.h5", "--generations", "2", "--quiet") == 0
     assert capsys.readouterr().err == ""
 
 
-def _nan_file(measured, path):
-    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
-        for k, v in src.attrs.items():
-            dst.attrs[k] = v
-        for name in src:
-            src.copy(src[name], dst, name=name)
-        dst["signal/wheel_acceleration"][5] = np.nan
-    return path
-
-
-def _incomplete_file(measured, path):
-    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
-        for k, v in src.attrs.items():
-            dst.attrs[k] = v
-        src.copy(src["signal"], dst, name="signal")
-    return path
+def _nan_sample(fh):
+    fh["signal/wheel_acceleration"][5] = np.nan
 
 
 BAD_SIMULATE = [
@@ -192,11 +148,7 @@ BAD_SIMULATE = [
 @pytest.mark.parametrize("args, field", BAD_SIMULATE)
 def test_bad_simulate_options(workdir, capsys, args, field):
     d, cfg = workdir
-    out = d / "bad.h5"
-    assert main(["simulate", "--config", str(cfg), *args, "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert field in err and len(err.splitlines()) == 1, err
-    assert not out.exists()
+    _assert_refused(["simulate", "--config", str(cfg), *args], field, d / "bad.h5", capsys)
 
 
 @pytest.mark.parametrize(
@@ -213,12 +165,8 @@ def test_bad_config_values(workdir, measured, capsys, override, field):
     d, _ = workdir
     cfg = d / "bad.yaml"
     cfg.write_text(yaml.safe_dump({**SHORT_TRACK, **override}))
-    out = d / "bad.h5"
     command = ["estimate", str(measured)] if "estimation" in override else ["simulate"]
-    assert main([*command, "--config", str(cfg), "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert field in err and len(err.splitlines()) == 1, err
-    assert not out.exists()
+    _assert_refused([*command, "--config", str(cfg)], field, d / "bad.h5", capsys)
 
 
 def test_bad_input_files(workdir, measured, capsys, tmp_path):
@@ -226,33 +174,27 @@ def test_bad_input_files(workdir, measured, capsys, tmp_path):
     out = tmp_path / "out.h5"
     cases = [
         (
-            ["noise", str(_incomplete_file(measured, tmp_path / "i.h5")), "--level", "0.01"],
+            ["noise", str(_copy_file(measured, tmp_path / "i.h5", names=("signal",))),
+             "--level", "0.01"],
             "/irregularity",
         ),
         (["noise", str(measured), "--level", "-0.01"], "--level"),
-        (["estimate", str(_nan_file(measured, tmp_path / "n.h5")), "--config", str(cfg)], "NaN"),
+        (["estimate", str(_copy_file(measured, tmp_path / "n.h5", edit=_nan_sample)),
+          "--config", str(cfg)], "NaN"),
         (["estimate", str(measured), "--config", str(cfg), "--method", "magic"], "--method"),
         (["estimate", str(measured)], "m long"),  # the default config is the 104 m track
         (["estimate", str(tmp_path / "missing.h5"), "--config", str(cfg)], "no such file"),
     ]
     for args, field in cases:
-        assert main([*args, "-o", str(out)]) == 2, args
-        err = capsys.readouterr().err.strip()
-        assert field in err and len(err.splitlines()) == 1, (args, err)
-        assert not out.exists()
+        _assert_refused(args, field, out, capsys)
 
 
 def test_a_field_file_needs_no_contact_forces_or_truth(workdir, measured, tmp_path):
     d, cfg = workdir
-    field = tmp_path / "field.h5"
-    with h5py.File(measured, "r") as src, h5py.File(field, "w") as dst:
-        for k, v in src.attrs.items():
-            dst.attrs[k] = v
-        for name in ("signal/wheel_acceleration", "signal/position_m", "irregularity"):
-            src.copy(src[name], dst, name=name)
+    field = _copy_file(measured, tmp_path / "field.h5",
+                       names=("signal/wheel_acceleration", "signal/position_m", "irregularity"))
     out = tmp_path / "est.h5"
-    assert main(["estimate", str(field), "--config", str(cfg), "--generations", "3", "--quiet",
-                 "-o", str(out)]) == 0
+    assert _estimate(field, cfg, out, "--generations", "3", "--quiet") == 0
     with h5py.File(out, "r") as fh:
         assert fh["estimate/damage"].shape == (10,)
         assert "E" not in fh.attrs and "estimate/true_damage" not in fh
@@ -262,9 +204,7 @@ def test_sampling_rate_must_agree(workdir, measured, capsys, tmp_path):
     d, _ = workdir
     cfg = tmp_path / "fs.yaml"
     cfg.write_text(yaml.safe_dump({**SHORT_TRACK, "integration": {"sampling_rate": 20000.0}}))
-    assert (
-        main(["estimate", str(measured), "--config", str(cfg), "-o", str(tmp_path / "o.h5")]) == 2
-    )
+    assert _estimate(measured, cfg, tmp_path / "o.h5") == 2
     assert "sampling_rate" in capsys.readouterr().err
 
 
@@ -285,17 +225,6 @@ def test_console_script_exit_status(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-
-
-def _edited_file(measured, path, edit):
-    """A copy of ``measured`` changed by ``edit(fh)``."""
-    with h5py.File(measured, "r") as src, h5py.File(path, "w") as dst:
-        for k, v in src.attrs.items():
-            dst.attrs[k] = v
-        for name in src:
-            src.copy(src[name], dst, name=name)
-        edit(dst)
-    return path
 
 
 def _replace(name, data):
@@ -322,11 +251,9 @@ def test_bad_measured_files_name_the_data(workdir, measured, capsys, tmp_path):
     ]
     out = tmp_path / "out.h5"
     for i, (edit, field) in enumerate(cases):
-        bad = _edited_file(measured, tmp_path / f"bad{i}.h5", edit)
-        assert main(["estimate", str(bad), "--config", str(cfg), "-o", str(out)]) == 2, field
-        err = capsys.readouterr().err.strip()
-        assert field in err and str(bad) in err and len(err.splitlines()) == 1, (field, err)
-        assert not out.exists()
+        bad = _copy_file(measured, tmp_path / f"bad{i}.h5", edit=edit)
+        err = _assert_refused(["estimate", str(bad), "--config", str(cfg)], field, out, capsys)
+        assert str(bad) in err, (field, err)
 
 
 def test_bad_estimate_options(workdir, measured, capsys, tmp_path):
@@ -341,18 +268,15 @@ def test_bad_estimate_options(workdir, measured, capsys, tmp_path):
         (["--method", "refined", "--start", str(tmp_path / "none.h5")], "--start"),
     ]
     for args, field in cases:
-        assert main(["estimate", str(measured), "--config", str(cfg), *args,
-                     "-o", str(out)]) == 2, args
-        err = capsys.readouterr().err.strip()
-        assert field in err and len(err.splitlines()) == 1, (args, err)
-        assert not out.exists()
+        _assert_refused(["estimate", str(measured), "--config", str(cfg), *args], field, out,
+                        capsys)
 
 
 def test_estimate_scores_use_the_detection_threshold(workdir, measured, tmp_path):
     d, cfg = workdir
     out = tmp_path / "est.h5"
-    assert main(["estimate", str(measured), "--config", str(cfg), "--generations", "2",
-                 "--threshold", "0.6", "--quiet", "-o", str(out)]) == 0
+    assert _estimate(measured, cfg, out, "--generations", "2", "--threshold", "0.6",
+                     "--quiet") == 0
     est = hdf5io.read_estimate(out)
     expected = detection_scores(est["true_damage"], est["damage"], 0.6)
     assert (est["attrs"]["precision"], est["attrs"]["recall"]) == expected
