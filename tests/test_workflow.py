@@ -22,6 +22,10 @@ import numpy as np
 import pytest
 import yaml
 
+from cmdea.cli import main
+
+from .conftest import SHORT_TRACK
+
 jsonschema = pytest.importorskip("jsonschema")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -319,6 +323,32 @@ def test_failed_figure_leaves_no_file(tmp_path):
     result = _run("plot_estimates.py", str(bad), "-o", str(tmp_path / "fig.png"))
     assert result.returncode != 0
     assert list(tmp_path.iterdir()) == []
+
+
+def test_signal_figure_of_a_simulated_and_a_measured_file(tmp_path):
+    """Fig. 4 takes the truth from /track of a simulated file and from /truth of a measured
+    one (which has no /track); a file without a truth is refused in one line, no figure."""
+    pytest.importorskip("matplotlib")
+    cfg = tmp_path / "short.yaml"
+    cfg.write_text(yaml.safe_dump(SHORT_TRACK))
+    sim, meas = tmp_path / "sim.h5", tmp_path / "meas.h5"
+    assert main(["simulate", "--config", str(cfg), "--damage", "4:0.5", "--seed", "3",
+                 "-o", str(sim)]) == 0
+    assert main(["measure", str(sim), "--noise-level", "0.05", "--seed", "1",
+                 "-o", str(meas)]) == 0
+    for source in (sim, meas):
+        out = tmp_path / f"fig4_{source.stem}.png"
+        result = _run("plot_signal.py", str(source), "-o", str(out))
+        assert result.returncode == 0, result.stderr
+        assert out.stat().st_size > 1000
+    blind = tmp_path / "blind.h5"
+    blind.write_bytes(meas.read_bytes())
+    with h5py.File(blind, "a") as fh:
+        del fh["truth"]
+    result = _run("plot_signal.py", str(blind), "-o", str(tmp_path / "blind.png"))
+    assert result.returncode == 2 and "no truth" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "blind.png").exists()
 
 
 # ---------------------------------------------------------------------- regression check
