@@ -1,0 +1,178 @@
+"""Nuisance parameters: what the estimator's model may get wrong globally, as fitted factors.
+
+The model the estimator believes (config/model.yaml) is never the track and train that were
+measured: rail pads stiffen with cold and age, mortar stiffness varies, the suspension and the
+payload are not the design values, and the odometer and the recording car's registration are
+off by a little. Each such parameter is a *nuisance*: a factor on a model parameter (or an
+offset in metres) with a prior range, fitted on the samples over track known to be healthy and
+then jointly with the degrees.
+
+A :class:`Calibration` builds the coupled model for any set of nuisance values (the nominal
+parameters with the factors applied) and gives the wheel acceleration's derivatives with
+respect to the nuisances by forward differences, one simulation per nuisance (the factors are
+scalars of the model, so they cannot share a batch with each other).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cmdea.model import CoupledModel, ModelError, ModelParameters, SimulationState
+
+
+@dataclass(frozen=True)
+class Nuisance:
+    """One calibrated quantity: a factor on a model parameter, or a longitudinal offset."""
+
+    name: str  # dotted config name, or 'speed' / 'offset'
+    lower: float  # prior range of the factor (or of the offset, m)
+    upper: float
+    step: float  # forward-difference step (relative for factors, m for the offset)
+    unit: str  # unit of the fitted value: '-' for a factor, 'm' for the offset
+    nominal: float = 1.0  # 1 for a factor, 0 for an offset
+
+    def validate(self) -> None:
+        if not (np.isfinite(self.lower) and np.isfinite(self.upper)
+                and self.lower < self.nominal < self.upper):
+            raise ValueError(f"calibrate.{self.name}: the range [{self.lower}, {self.upper}] "
+                             f"must hold the nominal value {self.nominal}")
+        if not (np.isfinite(self.step) and self.step > 0):
+            raise ValueError(f"calibrate.{self.name}: step {self.step} must be > 0")
+
+
+# The default nuisances and their prior ranges. Pads: elastomer pad stiffness varies by tens of
+# per cent with temperature and ageing (the field-study issue's +-20 %); mortar, suspension:
+# +-10-20 % manufacturing and ageing spread; car body: empty to full payload; speed: odometer
+# error; offset: registration of the recording car's profile to the odometer.
+DEFAULT_NUISANCES: tuple[Nuisance, ...] = (
+    Nuisance("rail_pad.stiffness", 0.5, 2.0, 1e-3, "-"),
+    Nuisance("ca_mortar.stiffness_per_length", 0.5, 1.5, 1e-3, "-"),
+    Nuisance("vehicle.primary_stiffness_per_axle_box", 0.5, 1.5, 1e-3, "-"),
+    Nuisance("vehicle.car_body_mass", 0.7, 1.5, 1e-3, "-"),
+    Nuisance("speed", 0.97, 1.03, 1e-4, "-"),
+    Nuisance("offset", -1.0, 1.0, 5e-3, "m", 0.0),
+)
+
+# Factor name -> (section of ModelParameters, field of that section's dataclass).
+_FACTOR_FIELDS = {
+    "rail_pad.stiffness": ("track", "pad_stiffness"),
+    "rail_pad.damping": ("track", "pad_damping"),
+    "ca_mortar.stiffness_per_length": ("track", "ca_stiffness_per_length"),
+    "ca_mortar.damping_per_length": ("track", "ca_damping_per_length"),
+    "vehicle.primary_stiffness_per_axle_box": ("vehicle", "primary_stiffness_per_axle_box"),
+    "vehicle.primary_damping_per_axle_box": ("vehicle", "primary_damping_per_axle_box"),
+    "vehicle.secondary_stiffness_per_bogie": ("vehicle", "secondary_stiffness_per_bogie"),
+    "vehicle.car_body_mass": ("vehicle", "car_body_mass"),
+    "vehicle.car_body_pitch_inertia": ("vehicle", "car_body_pitch_inertia"),
+}
+NUISANCE_NAMES = (*_FACTOR_FIELDS, "speed", "offset")
+
+
+def apply_factors(params: ModelParameters, factors: dict[str, float]) -> ModelParameters:
+    """The parameters with each named factor applied (speed and offset are not parameters).
+
+    A car body factor scales its pitch inertia too (payload spread along the car).
+    """
+    sections = {"track": params.track, "vehicle": params.vehicle}
+    for name, factor in factors.items():
+        if name in ("speed", "offset"):
+            continue
+        if name not in _FACTOR_FIELDS:
+            raise ValueError(f"calibrate: {name!r} is not one of {', '.join(NUISANCE_NAMES)}")
+        section, key = _FACTOR_FIELDS[name]
+        changes = {key: getattr(sections[section], key) * factor}
+        if name == "vehicle.car_body_mass" and "vehicle.car_body_pitch_inertia" not in factors:
+            changes["car_body_pitch_inertia"] = sections[section].car_body_pitch_inertia * factor
+        sections[section] = dataclasses.replace(sections[section], **changes)
+    return dataclasses.replace(params, track=sections["track"], vehicle=sections["vehicle"])
+
+
+class Calibration:
+    """Coupled models and wheel-acceleration signals for given nuisance values.
+
+    The rail mode count is held at the nominal model's, so that every model has the same
+    degrees of freedom and a factor's derivative is not a jump in the discretisation.
+    Signals are compared in time (sample k at k / sampling rate, as measured): a speed factor
+    changes where the wheel is at sample k, an offset where the profile lies under it.
+    """
+
+    def __init__(self, params: ModelParameters, speed_kmh: float,
+                 irregularity_x: np.ndarray, irregularity_z: np.ndarray,
+                 nuisances: Sequence[Nuisance] = DEFAULT_NUISANCES):
+        for nuisance in nuisances:
+            nuisance.validate()
+            if nuisance.name not in NUISANCE_NAMES:
+                raise ValueError(f"calibrate: {nuisance.name!r} is not one of "
+                                 f"{', '.join(NUISANCE_NAMES)}")
+        self.nuisances = tuple(nuisances)
+        self.speed_kmh = float(speed_kmh)
+        self.irregularity_x = np.asarray(irregularity_x, dtype=float)
+        self.irregularity_z = np.asarray(irregularity_z, dtype=float)
+        nominal = CoupledModel(params, speed_kmh, self.irregularity_x, self.irregularity_z)
+        self.params = dataclasses.replace(params, rail_modes=nominal.n_rail)
+        self.nominal = nominal
+        speed_upper = max([n.upper for n in self.nuisances if n.name == "speed"] or [1.0])
+        # Samples every model within the speed range has: the fastest pass ends first.
+        self.n_samples = int(np.floor((nominal.n_samples - 1) / speed_upper))
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n.name for n in self.nuisances)
+
+    def nominal_values(self) -> np.ndarray:
+        return np.array([n.nominal for n in self.nuisances])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.array([n.lower for n in self.nuisances]),
+                np.array([n.upper for n in self.nuisances]))
+
+    def model(self, theta: np.ndarray) -> CoupledModel:
+        """The coupled model with nuisance values ``theta`` (in the order of ``names``)."""
+        values = dict(zip(self.names, np.asarray(theta, dtype=float), strict=True))
+        params = apply_factors(self.params, values)
+        speed = self.speed_kmh * values.get("speed", 1.0)
+        x = self.irregularity_x + values.get("offset", 0.0)
+        try:
+            return CoupledModel(params, speed, x, self.irregularity_z)
+        except ModelError as exc:
+            raise ModelError(f"calibrate: nuisance values {values} give no model: {exc}") from None
+
+    def signals(self, theta: np.ndarray, damage: np.ndarray,
+                state: SimulationState | None = None) -> tuple[np.ndarray, SimulationState]:
+        """Wheel acceleration (batch x n_samples) of a damage batch from the static state.
+
+        The static state is that of the first damage row, shared by the batch (the estimated
+        units lie ahead of the standing car, so their degrees barely move its equilibrium);
+        it is returned for reuse.
+        """
+        model = self.model(theta)
+        damage = np.atleast_2d(damage)
+        if state is None:
+            state = model.static_state(damage[:1])
+        start = state.select([0] * damage.shape[0])
+        acc = model.simulate(damage, start, n_samples=self.n_samples - 1).wheel_acceleration
+        first = np.repeat(state.A[:1, 6], damage.shape[0])[:, None]
+        return np.concatenate([first, acc], axis=1), state
+
+    def nuisance_jacobian(self, theta: np.ndarray, damage: np.ndarray,
+                          base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(signal, d signal / d theta) for one damage vector: forward differences.
+
+        The step of a factor is relative to its nominal value; a step that would leave the
+        prior range is taken backwards.
+        """
+        theta = np.asarray(theta, dtype=float)
+        if base is None:
+            base = self.signals(theta, damage)[0][0]
+        jac = np.empty((base.size, theta.size))
+        upper = self.bounds()[1]
+        for k, nuisance in enumerate(self.nuisances):
+            h = nuisance.step if theta[k] + nuisance.step <= upper[k] else -nuisance.step
+            shifted = theta.copy()
+            shifted[k] += h
+            jac[:, k] = (self.signals(shifted, damage)[0][0] - base) / h
+        return base, jac
