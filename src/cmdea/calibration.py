@@ -49,7 +49,7 @@ class Nuisance:
 # +-10-20 % manufacturing and ageing spread; car body: empty to full payload; speed: odometer
 # error; offset: registration of the recording car's profile to the odometer.
 DEFAULT_NUISANCES: tuple[Nuisance, ...] = (
-    Nuisance("rail_pad.stiffness", 0.5, 2.0, 1e-3, "-"),
+    Nuisance("rail_pad.stiffness", 0.6, 1.5, 1e-3, "-"),
     Nuisance("ca_mortar.stiffness_per_length", 0.5, 1.5, 1e-3, "-"),
     Nuisance("vehicle.primary_stiffness_per_axle_box", 0.5, 1.5, 1e-3, "-"),
     Nuisance("vehicle.car_body_mass", 0.7, 1.5, 1e-3, "-"),
@@ -94,7 +94,7 @@ def apply_factors(params: ModelParameters, factors: dict[str, float]) -> ModelPa
 class Calibration:
     """Coupled models and wheel-acceleration signals for given nuisance values.
 
-    The rail mode count is held at the nominal model's, so that every model has the same
+    The rail mode count is held fixed (see __init__), so that every model has the same
     degrees of freedom and a factor's derivative is not a jump in the discretisation.
     Signals are compared in time (sample k at k / sampling rate, as measured): a speed factor
     changes where the wheel is at sample k, an offset where the profile lies under it.
@@ -112,9 +112,16 @@ class Calibration:
         self.speed_kmh = float(speed_kmh)
         self.irregularity_x = np.asarray(irregularity_x, dtype=float)
         self.irregularity_z = np.asarray(irregularity_z, dtype=float)
-        nominal = CoupledModel(params, speed_kmh, self.irregularity_x, self.irregularity_z)
-        self.params = dataclasses.replace(params, rail_modes=nominal.n_rail)
-        self.nominal = nominal
+        # Stiffer pads raise the top rail-pad modes: the mode count is the most that is stable
+        # with the pads at the top of their range, so that every model in the range is stable.
+        stiffest = {n.name: n.upper for n in self.nuisances if n.name == "rail_pad.stiffness"}
+        if params.rail_modes is None:
+            top = CoupledModel(apply_factors(params, stiffest), speed_kmh,
+                               self.irregularity_x, self.irregularity_z)
+            params = dataclasses.replace(params, rail_modes=top.n_rail)
+        self.params = params
+        self.nominal = CoupledModel(params, speed_kmh, self.irregularity_x, self.irregularity_z)
+        nominal = self.nominal
         speed_upper = max([n.upper for n in self.nuisances if n.name == "speed"] or [1.0])
         # Samples every model within the speed range has: the fastest pass ends first.
         self.n_samples = int(np.floor((nominal.n_samples - 1) / speed_upper))

@@ -37,7 +37,8 @@ class JointProblem:
 
     def __init__(self, calibration: Calibration, measured: np.ndarray,
                  known_damage: np.ndarray | None = None, spacing: int = 25,
-                 back_units: int = 3, step: float = 1e-4):
+                 back_units: int = 3, step: float = 1e-4,
+                 reference_degrees: np.ndarray | None = None):
         self.cal = calibration
         geo = calibration.params.geometry
         self.geo = geo
@@ -50,12 +51,16 @@ class JointProblem:
         self.back = back_units
         self.step = step
         self.passes = 0
+        # The local track state a reference pass fixed: attached fraction (1 - g) per unit,
+        # so that degrees are those developed since: 1 - keep = 1 - (1 - g)(1 - d).
+        self.reference = (np.zeros(geo.n_estimated) if reference_degrees is None
+                          else np.asarray(reference_degrees, dtype=float))
 
     def full(self, degrees: np.ndarray) -> np.ndarray:
         degrees = np.atleast_2d(degrees)
         out = np.repeat(self.known[None, :], degrees.shape[0], axis=0)
         f = self.geo.first_estimated_unit
-        out[:, f : f + self.geo.n_estimated] = degrees
+        out[:, f : f + self.geo.n_estimated] = 1.0 - (1.0 - self.reference) * (1.0 - degrees)
         return out
 
     def evaluate(self, theta: np.ndarray, degrees: np.ndarray):
@@ -98,8 +103,9 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
     active = np.concatenate([fit_theta, free])
     r, jt, jd = problem.evaluate(z[:p], z[p:])
     f = float(r @ r)
-    lam, it = 1e-3, 0
+    lam, done = 1e-3, 0
     for it in range(1, iterations + 1):
+        done = it
         g = np.hstack([jt, jd])[:, active]
         scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), 1e-300))
         a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
@@ -120,7 +126,7 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
             lam *= 4.0
             if lam > 1e4:
                 break
-    return JointFit(z[:p], z[p:], r, jt, jd, free, f, it, problem.passes)
+    return JointFit(z[:p], z[p:], r, jt, jd, free, f, done, problem.passes)
 
 
 # ------------------------------------------------------------------ residual model
@@ -159,7 +165,7 @@ def degree_intervals(fit: JointFit, coefficients: np.ndarray | None = None,
     se[fit.free] = np.sqrt(np.diag(cov)[fit_theta.sum():])
     held = ~fit.free
     jd = fit.jac_degrees[:, held]
-    if coefficients is not None and coefficients.size:
+    if coefficients is not None and coefficients.size and jd.shape[1]:
         jd = prewhiten(jd, coefficients)
     se[held] = np.sqrt(sigma2 / np.maximum(np.sum(jd**2, axis=0), 1e-300))
     d = fit.degrees
