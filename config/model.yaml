@@ -332,3 +332,78 @@ estimation:
     source: >-
       refined method: rounds of the stepwise tests at most, each followed by a refit of the free
       units (chosen: one refit costs up to refine_iterations batched passes)
+  calibrate:
+    unit: "-"
+    source: >-
+      robust method: the nuisances fitted on the known healthy track and jointly with the degrees,
+      each a factor on the named parameter (speed: on the odometer's speed; offset: metres added
+      to the recording car's profile positions) with its prior range; on the 8-slab CI track all
+      six are identifiable at 1 % noise (docs/robust-estimation.md, a)
+    value:
+      rail_pad.stiffness:
+        lower: 0.6
+        upper: 1.5
+        source: >-
+          elastomer pad stiffness changes by tens of per cent with temperature and ageing (the
+          field study's +-20 %, widened)
+      ca_mortar.stiffness_per_length:
+        lower: 0.5
+        upper: 1.5
+        source: >-
+          manufacturing and ageing spread of the mortar; a uniform factor over the estimated
+          units is a uniform degree, so only the known track fixes it
+      vehicle.primary_stiffness_per_axle_box:
+        lower: 0.5
+        upper: 1.5
+        source: "suspension spread and ageing (the field study's +-10 %, widened)"
+      vehicle.car_body_mass:
+        lower: 0.7
+        upper: 1.5
+        source: "empty to crush-loaded payload; the pitch inertia scales with it"
+      speed:
+        lower: 0.97
+        upper: 1.03
+        source: "odometer error, +-3 % (the field study's +-0.5 %, widened)"
+      offset:
+        lower: -1.0
+        upper: 1.0
+        source: "registration of the recording car's profile to the odometer, m"
+  robust_calibration_iterations:
+    value: 6
+    unit: "-"
+    source: >-
+      robust method: damped Gauss-Newton iterations of the nuisances on the known track before
+      the joint fit (6 bring every factor to its final precision: docs/robust-estimation.md, a)
+  robust_iterations:
+    value: 12
+    unit: "-"
+    source: >-
+      robust method: Levenberg-Marquardt iterations at most of each joint fit of nuisances and
+      degrees (6-12 needed on the CI track: docs/robust-estimation.md, b)
+  robust_guard_units:
+    value: 4
+    unit: "-"
+    source: >-
+      robust method: the known-track samples end this many units before estimated unit 1; a
+      fully loose unit changes the signal by 0.2 x RMS one unit ahead and by 1.4e-2 x RMS up to
+      6-7 m ahead (docs/robust-estimation.md)
+  robust_settle_m:
+    value: 0.0
+    unit: m
+    source: >-
+      robust method: the first metres of a pass are simulated but not compared, so that a
+      measured train that was already running (the model starts it static) has settled; 0 for
+      a pass simulated from a static start; set it for a moving start
+  robust_ar_order:
+    value: 4
+    unit: "-"
+    source: >-
+      robust method: order of the AR residual model fitted to the known-track residuals; AR(4)
+      restores 98 % coverage under an unmodelled vehicle mismatch (docs/robust-estimation.md, c)
+  robust_flag_z:
+    value: 2.326
+    unit: "-"
+    source: >-
+      robust method: a unit is flagged when d - z se > 0; 2.326 is the one-sided 99 % normal
+      quantile, so at most 1 % of healthy units left free are flagged by chance (the target is
+      <= 1 per 100; the two-sided 95 % rule flags 2.5 % by construction)

@@ -38,10 +38,10 @@ class Nuisance:
     def validate(self) -> None:
         if not (np.isfinite(self.lower) and np.isfinite(self.upper)
                 and self.lower < self.nominal < self.upper):
-            raise ValueError(f"calibrate.{self.name}: the range [{self.lower}, {self.upper}] "
-                             f"must hold the nominal value {self.nominal}")
+            raise ValueError(f"estimation.calibrate.{self.name}: the range [{self.lower}, "
+                             f"{self.upper}] must hold the nominal value {self.nominal}")
         if not (np.isfinite(self.step) and self.step > 0):
-            raise ValueError(f"calibrate.{self.name}: step {self.step} must be > 0")
+            raise ValueError(f"estimation.calibrate.{self.name}: step {self.step} must be > 0")
 
 
 # The default nuisances and their prior ranges. Pads: elastomer pad stiffness varies by tens of
@@ -70,6 +70,33 @@ _FACTOR_FIELDS = {
     "vehicle.car_body_pitch_inertia": ("vehicle", "car_body_pitch_inertia"),
 }
 NUISANCE_NAMES = (*_FACTOR_FIELDS, "speed", "offset")
+# Forward-difference steps (those of DEFAULT_NUISANCES): relative 1e-3 for a factor (a smooth
+# effect far above the kernel's round-off), 1e-4 for the speed (its effect grows along the
+# pass), 5 mm for the offset (within the profile's smooth interpolation between samples).
+_STEPS = {"speed": 1e-4, "offset": 5e-3}
+
+
+def nuisances_from_config(entries: dict) -> tuple[Nuisance, ...]:
+    """The nuisances of the ``estimation.calibrate`` entry: name -> {lower, upper, source}."""
+    if not isinstance(entries, dict) or not entries:
+        raise ValueError("estimation.calibrate: must map nuisance names to {lower, upper}")
+    out = []
+    for name, entry in entries.items():
+        if name not in NUISANCE_NAMES:
+            raise ValueError(f"estimation.calibrate.{name}: not one of {', '.join(NUISANCE_NAMES)}")
+        if not isinstance(entry, dict) or not {"lower", "upper"} <= set(entry):
+            raise ValueError(f"estimation.calibrate.{name}: needs lower and upper")
+        try:
+            lower, upper = float(entry["lower"]), float(entry["upper"])
+        except (TypeError, ValueError):
+            raise ValueError(f"estimation.calibrate.{name}: lower and upper must be numbers") \
+                from None
+        offset = name == "offset"
+        nuisance = Nuisance(name, lower, upper, _STEPS.get(name, 1e-3), "m" if offset else "-",
+                            0.0 if offset else 1.0)
+        nuisance.validate()
+        out.append(nuisance)
+    return tuple(out)
 
 
 def apply_factors(params: ModelParameters, factors: dict[str, float]) -> ModelParameters:

@@ -220,6 +220,7 @@ def estimation_options(config: dict, max_generations: int | None = None):
     section, which holds the GA's settings too; ``max_generations`` replaces the section's."""
     import dataclasses
 
+    from cmdea.calibration import nuisances_from_config
     from cmdea.estimation import EstimationOptions
     from cmdea.ga import GAOptions
 
@@ -244,7 +245,7 @@ def estimation_options(config: dict, max_generations: int | None = None):
     def settings(cls) -> dict:
         # The fields' annotations name the kind ("int", "float", "bool"; strings when postponed).
         kinds = {f.name: f.type if isinstance(f.type, str) else f.type.__name__
-                 for f in dataclasses.fields(cls) if f.name != "ga"}
+                 for f in dataclasses.fields(cls) if f.name not in ("ga", "calibrate")}
         return {name: typed(name, kind) for name, kind in kinds.items()}
 
     names = {f.name for cls in (GAOptions, EstimationOptions) for f in dataclasses.fields(cls)}
@@ -256,6 +257,7 @@ def estimation_options(config: dict, max_generations: int | None = None):
         raise ConfigError(f"estimation.{missing[0]}: missing")
     try:
         options = EstimationOptions(ga=GAOptions(**settings(GAOptions)),
+                                    calibrate=nuisances_from_config(section["calibrate"]),
                                     **settings(EstimationOptions))
         options.validate()
     except ValueError as exc:

@@ -10,9 +10,14 @@ from cmdea.estimation.options import EstimationResult
 from cmdea.estimation.phased import improved
 from cmdea.estimation.refined import refine
 from cmdea.estimation.regular import regular
+from cmdea.estimation.robust import pass_data, robust
 from cmdea.estimation.windows import PassWindows
+from cmdea.model import CoupledModel
 
-METHODS = ("improved", "regular", "refined")
+METHODS = ("improved", "regular", "refined", "robust")
+
+# A reference pass for the robust method: (model of its pass, measured signal, known damage).
+Reference = tuple[CoupledModel, np.ndarray, np.ndarray | None]
 
 
 class Estimator(PassWindows):
@@ -28,19 +33,26 @@ class Estimator(PassWindows):
         method: str,
         rng: np.random.Generator,
         start: np.ndarray | None = None,
+        references: list[Reference] | None = None,
     ) -> EstimationResult:
         """Estimate with ``method``; ``refined`` may start from a given improved estimate
-        (``start``) instead of running the phased GA itself."""
+        (``start``) instead of running the phased GA itself; ``robust`` takes earlier passes
+        of the same stretch (``references``) and estimates the degrees developed since."""
         if method not in METHODS:
             raise ValueError(f"method: {method!r} is not one of {', '.join(METHODS)}")
         if start is not None:
             if method != "refined":
                 raise ValueError("start: only the refined method starts from an estimate")
             start = self._checked_start(start)
+        if references and method != "robust":
+            raise ValueError("references: only the robust method takes reference passes")
         t0 = time.perf_counter()
         self.n_evaluations = self.n_samples_simulated = 0
-        improved_damage = None
-        if method == "improved":
+        improved_damage, fit = None, None
+        if method == "robust":
+            fit, phases = self._robust(references or [])
+            damage = fit.degrees
+        elif method == "improved":
             damage, phases = improved(self, rng)
         elif method == "regular":
             damage, phases = regular(self, rng)
@@ -59,7 +71,20 @@ class Estimator(PassWindows):
             self.n_samples_simulated,
             time.perf_counter() - t0,
             improved_damage,
+            fit,
         )
+
+    def _robust(self, references: list[Reference]):
+        nuisances = self.options.calibrate
+        if references:
+            # A uniform mortar factor is a uniform degree: the reference's state replaces it.
+            nuisances = tuple(n for n in nuisances if n.name != "ca_mortar.stiffness_per_length")
+        data = pass_data(self.model, self.measured, self.known, nuisances)
+        refs = [pass_data(model, measured, known, nuisances)
+                for model, measured, known in references]
+        fit, phases = robust(data, self.options, refs, self.progress)
+        self.n_evaluations += fit.passes
+        return fit, phases
 
     def _checked_start(self, start: np.ndarray) -> np.ndarray:
         n = self.geometry.n_estimated

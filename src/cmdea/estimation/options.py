@@ -10,10 +10,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cmdea.calibration import DEFAULT_NUISANCES, Nuisance
 from cmdea.ga import GAOptions
+
+if TYPE_CHECKING:
+    from cmdea.estimation.robust import RobustFit
 
 Progress = Callable[[str], None]
 
@@ -57,12 +62,21 @@ class EstimationOptions:
     # The refined method: the prior for healthy mortar.
     healthy_prior_chi2: float = 6.63
     healthy_prior_rounds: int = 4
+    # The robust method.
+    calibrate: tuple[Nuisance, ...] = DEFAULT_NUISANCES
+    robust_calibration_iterations: int = 6
+    robust_iterations: int = 12
+    robust_guard_units: int = 4
+    robust_settle_m: float = 0.0
+    robust_ar_order: int = 4
+    robust_flag_z: float = 2.326
 
     def validate(self) -> None:
         """Raise ValueError naming the first setting outside its allowed range."""
         self.ga.validate()
         self._validate_phases()
         self._validate_refinement()
+        self._validate_robust()
 
     def _validate_phases(self) -> None:
         if not _whole(self.units_per_phase, 1):
@@ -116,6 +130,21 @@ class EstimationOptions:
             if not (_finite(value) and value > 1):
                 raise ValueError(f"estimation.{name}: {value} must be a factor > 1")
 
+    def _validate_robust(self) -> None:
+        for nuisance in self.calibrate:
+            nuisance.validate()
+        if len({n.name for n in self.calibrate}) != len(self.calibrate):
+            raise ValueError("estimation.calibrate: a nuisance is named twice")
+        for name, low in (("robust_calibration_iterations", 0), ("robust_iterations", 1),
+                          ("robust_guard_units", 0), ("robust_ar_order", 0)):
+            if not _whole(getattr(self, name), low):
+                raise ValueError(f"estimation.{name}: {getattr(self, name)} must be a whole "
+                                 f"number >= {low}")
+        if not (_finite(self.robust_settle_m) and self.robust_settle_m >= 0):
+            raise ValueError(f"estimation.robust_settle_m: {self.robust_settle_m} must be >= 0")
+        if not (_finite(self.robust_flag_z) and self.robust_flag_z > 0):
+            raise ValueError(f"estimation.robust_flag_z: {self.robust_flag_z} must be > 0")
+
 
 @dataclass
 class PhaseRecord:
@@ -134,3 +163,4 @@ class EstimationResult:
     n_simulated_samples: int  # sum over those simulations of the samples they ran
     wall_time_s: float
     improved_damage: np.ndarray | None = None  # the refined method's starting point
+    robust: RobustFit | None = None  # the robust method's calibration and intervals

@@ -1,0 +1,342 @@
+"""The robust estimator: what the model does not know, calibrated; every degree with an interval.
+
+The model the estimator believes is never the track and train that were measured. The robust
+method fits the nuisances of ``estimation.calibrate`` (:mod:`cmdea.calibration`: factors on
+pad, mortar and suspension stiffness and car body mass, the speed, the profile's offset)
+
+1. on the samples while the front wheel is over the known healthy track before the estimated
+   units (``robust_guard_units`` before estimated unit 1, where no estimated unit reaches),
+   with every degree at 0;
+2. then jointly with the degrees over the whole pass: bounded Levenberg-Marquardt on
+   z = (theta, d), the degree columns of the Jacobian from one coloured batch as in the refined
+   method, a factor's column by a forward difference (one pass each);
+3. with the refined method's prior for healthy mortar (stepwise Wald / score tests), the test
+   statistics taken with the residual model below instead of white noise.
+
+The residual model: under model mismatch the residuals are not white, so an AR(p) model
+(``robust_ar_order``) is fitted by Yule-Walker to the residuals over the known track and both
+the residual and the Jacobian are prewhitened with it; the per-unit standard errors are those
+of the whitened Gauss-Newton curvature. A unit is flagged damaged only when its one-sided
+interval at ``robust_flag_z`` standard errors excludes 0.
+
+A reference pass (an earlier measured pass of the same stretch, another speed allowed) fixes the
+local track state: a per-unit state g is fitted on it (no prior: scatter is everywhere) with
+its own factors, and the later pass's degrees are those developed since,
+keep = (1 - g)(1 - d) per unit. Several references are taken in order, each from the state
+the previous one left.
+
+The first ``robust_settle_m`` metres of a pass are simulated but never compared: the model
+starts the car from static equilibrium, a measured train was already running.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_toeplitz
+from scipy.optimize import lsq_linear
+from scipy.signal import lfilter
+
+from cmdea.calibration import Calibration, Nuisance
+from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
+from cmdea.estimation.refined import healthy_prior_round
+from cmdea.model import CoupledModel
+
+_TINY = 1e-300
+Z95 = 1.959964  # two-sided 95 % normal quantile
+
+
+@dataclass
+class PassData:
+    """One measured pass as the robust method sees it: its calibration and its signal."""
+
+    calibration: Calibration
+    measured: np.ndarray  # the wheel acceleration, sample 0 at the model's start
+    known: np.ndarray  # degrees of every unit of the model outside the estimated ones
+
+
+def pass_data(model: CoupledModel, measured: np.ndarray, known_damage: np.ndarray | None,
+              nuisances: tuple[Nuisance, ...]) -> PassData:
+    """The robust method's view of a pass over ``model`` (its speed and profile as measured)."""
+    cal = Calibration(model.params, model.speed_kmh, model.irregularity_x, model.irregularity_z,
+                      nuisances)
+    known = np.zeros(model.geometry.n_units) if known_damage is None else np.array(known_damage)
+    geo = model.geometry
+    known[geo.first_estimated_unit : geo.first_estimated_unit + geo.n_estimated] = 0.0
+    measured = np.asarray(measured, dtype=float)
+    if measured.size < cal.n_samples:
+        raise ValueError(f"measured: {measured.size} samples, {cal.n_samples} needed")
+    return PassData(cal, measured, known)
+
+
+@dataclass
+class JointFit:
+    theta: np.ndarray
+    degrees: np.ndarray
+    residual: np.ndarray  # over the compared samples
+    jac_theta: np.ndarray
+    jac_degrees: np.ndarray
+    free: np.ndarray  # units not held at the healthy prior
+    objective: float
+    history: list[float]
+
+
+@dataclass
+class RobustFit:
+    """What the robust method returns beside the degrees."""
+
+    degrees: np.ndarray
+    std: np.ndarray
+    interval_95: np.ndarray  # (n_units, 2)
+    flagged: np.ndarray  # bool per unit
+    names: tuple[str, ...]  # calibrated nuisances
+    values: np.ndarray
+    standard_errors: np.ndarray
+    units: tuple[str, ...]
+    ar: np.ndarray  # residual model coefficients
+    reference_state: np.ndarray | None  # g per estimated unit, from the reference passes
+    history: list[float]
+    passes: int  # simulations run (a coloured batch counts once)
+
+
+# ---------------------------------------------------------------------- the whole-pass problem
+class JointProblem:
+    """Residuals and Jacobians of one pass for nuisance values and degrees."""
+
+    def __init__(self, data: PassData, options: EstimationOptions,
+                 reference: np.ndarray | None = None):
+        self.cal = data.calibration
+        self.geo = self.cal.params.geometry
+        self.options = options
+        self.measured = data.measured[: self.cal.n_samples]
+        self.known = data.known
+        self.spacing = min(options.refine_colour_spacing, self.geo.n_estimated)
+        self.back = options.phase_units - options.units_per_phase + 1
+        n = self.geo.n_estimated
+        self.reference = np.zeros(n) if reference is None else np.asarray(reference, float)
+        position = self.cal.nominal.position_m[: self.cal.n_samples]
+        start = self.cal.nominal.front_start
+        # The compared samples: after the settling stretch (the model's static start).
+        self.compared = position >= start + options.robust_settle_m
+        guard = self.geo.estimated_start - options.robust_guard_units * self.geo.unit_length
+        self.over_known = self.compared & (position < guard)
+        self.passes = 0
+
+    def full(self, degrees: np.ndarray) -> np.ndarray:
+        """Model damage vectors: the reference state and the degrees developed since."""
+        degrees = np.atleast_2d(degrees)
+        out = np.repeat(self.known[None, :], degrees.shape[0], axis=0)
+        f = self.geo.first_estimated_unit
+        out[:, f : f + self.geo.n_estimated] = 1.0 - (1.0 - self.reference) * (1.0 - degrees)
+        return out
+
+    def evaluate(self, theta: np.ndarray, degrees: np.ndarray, with_degrees: bool = True):
+        """(residual, d r / d theta, d r / d degrees) over the compared samples."""
+        n, spacing = self.geo.n_estimated, self.spacing
+        step = self.options.refine_jacobian_step
+        h = np.where(degrees + step <= 1.0, step, -step)
+        batch = np.repeat(degrees[None, :], spacing + 1 if with_degrees else 1, axis=0)
+        if with_degrees:
+            for c in range(spacing):
+                batch[c + 1, c::spacing] += h[c::spacing]
+        acc, _ = self.cal.signals(theta, self.full(batch))
+        self.passes += 1 + len(self.cal.nuisances)
+        r = acc[0] - self.measured
+        _, jt = self.cal.nuisance_jacobian(theta, self.full(degrees)[0], base=acc[0])
+        jd = np.zeros((r.size, n))
+        if with_degrees:
+            pos = self.cal.model(theta).position_m[: r.size]
+            band_of = np.floor((pos - self.geo.estimated_start) / self.geo.unit_length
+                               + self.back).astype(int)
+            for c in range(spacing):
+                diff = acc[c + 1] - acc[0]
+                for i in range(c, n, spacing):
+                    band = (band_of >= i) & (band_of < i + spacing)
+                    jd[band, i] = diff[band] / h[i]
+        keep = self.compared
+        return r[keep], jt[keep], jd[keep]
+
+
+def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
+              free: np.ndarray, iterations: int, label: str,
+              progress: Progress = lambda message: None) -> JointFit:
+    """Bounded Levenberg-Marquardt over the nuisances and the free units (the refined
+    method's damping rules and stopping tests)."""
+    opt = problem.options
+    n, p = degrees.size, theta.size
+    lo_t, hi_t = problem.cal.bounds()
+    lo, hi = np.concatenate([lo_t, np.zeros(n)]), np.concatenate([hi_t, np.ones(n)])
+    z = np.concatenate([theta, np.where(free, degrees, 0.0)])
+    active = np.concatenate([np.ones(p, bool), free])
+    r, jt, jd = problem.evaluate(z[:p], z[p:])
+    f = float(r @ r)
+    history = [f]
+    lam, rejected = opt.refine_initial_damping, 0
+    for it in range(iterations):
+        g = np.hstack([jt, jd])[:, active]
+        scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
+        a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
+        b = np.concatenate([-r, np.zeros(g.shape[1])])
+        dz = np.zeros_like(z)
+        dz[active] = lsq_linear(a, b, bounds=(lo[active] - z[active], hi[active] - z[active]),
+                                lsmr_tol="auto").x
+        if np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol and \
+                np.max(np.abs(dz[:p])) < 1e-7:
+            break
+        z_new = np.clip(z + dz, lo, hi)
+        r_new, jt_new, jd_new = problem.evaluate(z_new[:p], z_new[p:])
+        f_new = float(r_new @ r_new)
+        if f_new < f:
+            gain = (f - f_new) / max(f, _TINY)
+            z, r, jt, jd, f = z_new, r_new, jt_new, jd_new, f_new
+            lam, rejected = max(lam / opt.refine_damping_decrease, opt.refine_min_damping), 0
+        else:
+            gain, rejected = 1.0, rejected + 1
+            lam *= opt.refine_damping_increase
+        history.append(f)
+        progress(f"robust: {label} iteration {it + 1} objective {f:.4e}")
+        if gain < opt.refine_ftol or rejected >= opt.refine_max_rejections:
+            break
+    return JointFit(z[:p], z[p:], r, jt, jd, free.copy(), f, history)
+
+
+def calibrate_on_known(problem: JointProblem, theta: np.ndarray, iterations: int,
+                       progress: Progress) -> np.ndarray:
+    """The nuisances fitted on the samples over the known track, every degree at 0 (bounded
+    Gauss-Newton with Marquardt damping); the start of the joint fit."""
+    mask = problem.over_known[problem.compared]
+    if np.count_nonzero(mask) < 20 * theta.size:
+        return theta  # too little known track: the joint fit starts from the nominal values
+    lo, hi = problem.cal.bounds()
+    zeros = np.zeros(problem.geo.n_estimated)
+    r, jt, _ = problem.evaluate(theta, zeros, with_degrees=False)
+    r, jt, f, lam = r[mask], jt[mask], float(r[mask] @ r[mask]), 1e-4
+    for it in range(iterations):
+        scale = np.sqrt(np.maximum(np.sum(jt**2, axis=0), _TINY))
+        a = np.vstack([jt, np.sqrt(lam) * np.diag(scale)])
+        step = lsq_linear(a, np.concatenate([-r, np.zeros(theta.size)]),
+                          bounds=(lo - theta, hi - theta)).x
+        trial = np.clip(theta + step, lo, hi)
+        r_new, jt_new, _ = problem.evaluate(trial, zeros, with_degrees=False)
+        f_new = float(r_new[mask] @ r_new[mask])
+        if f_new < f:
+            theta, r, jt, f, lam = trial, r_new[mask], jt_new[mask], f_new, max(lam / 3, 1e-9)
+        else:
+            lam *= 4.0
+        progress(f"robust: known track iteration {it + 1} objective {f:.4e}")
+    return theta
+
+
+# ------------------------------------------------------------------------- residual model
+def ar_coefficients(residual: np.ndarray, order: int) -> np.ndarray:
+    """AR(order) coefficients a (r_t = sum a_k r_{t-k} + e_t) by Yule-Walker."""
+    if order == 0:
+        return np.zeros(0)
+    x = residual - residual.mean()
+    acf = np.array([x[: x.size - k] @ x[k:] for k in range(order + 1)]) / x.size
+    return solve_toeplitz(acf[:order], acf[1 : order + 1])
+
+
+def prewhiten(a: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+    """The AR whitening filter 1 - sum a_k z^-k applied along axis 0."""
+    if coefficients.size == 0:
+        return a
+    return lfilter(np.concatenate([[1.0], -coefficients]), [1.0], a, axis=0)
+
+
+def residual_model(problem: JointProblem, fit: JointFit) -> np.ndarray:
+    """AR coefficients from the residuals over the known track (the whole pass's when the
+    known stretch is too short to hold ten times the order in samples)."""
+    order = problem.options.robust_ar_order
+    known = fit.residual[problem.over_known[problem.compared]]
+    source = known if known.size >= max(200, 10 * order) else fit.residual
+    return ar_coefficients(source, order)
+
+
+def covariance(fit: JointFit, ar: np.ndarray) -> tuple[np.ndarray, float]:
+    """Whitened Gauss-Newton covariance of (theta, free degrees) and the whitened variance."""
+    g = prewhiten(np.hstack([fit.jac_theta, fit.jac_degrees[:, fit.free]]), ar)
+    r = prewhiten(fit.residual, ar)
+    sigma2 = float(r @ r) / max(r.size - g.shape[1], 1)
+    return sigma2 * np.linalg.pinv(g.T @ g, hermitian=True), sigma2
+
+
+def degree_errors(fit: JointFit, ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(standard error per unit, standard error per nuisance) under the residual model.
+
+    A unit held at the healthy prior gets the standard error of its column alone: how large a
+    degree the data could hide there.
+    """
+    cov, sigma2 = covariance(fit, ar)
+    p = fit.theta.size
+    se = np.empty(fit.degrees.size)
+    se[fit.free] = np.sqrt(np.maximum(np.diag(cov)[p:], 0.0))
+    held = ~fit.free
+    if np.any(held):
+        jd = prewhiten(fit.jac_degrees[:, held], ar)
+        se[held] = np.sqrt(sigma2 / np.maximum(np.sum(jd**2, axis=0), _TINY))
+    return se, np.sqrt(np.maximum(np.diag(cov)[:p], 0.0))
+
+
+# ---------------------------------------------------------------------------- the method
+def fit_pass(problem: JointProblem, prior: bool, label: str,
+             progress: Progress) -> tuple[JointFit, np.ndarray]:
+    """Known track, then the whole pass, then (if ``prior``) the healthy-prior rounds; the
+    fit and its residual model."""
+    opt = problem.options
+    n = problem.geo.n_estimated
+    theta = calibrate_on_known(problem, problem.cal.nominal_values(),
+                               opt.robust_calibration_iterations, progress)
+    free = np.ones(n, bool)
+    fit = joint_fit(problem, theta, np.zeros(n), free, opt.robust_iterations, label, progress)
+    ar = residual_model(problem, fit)
+    history = list(fit.history)
+    for round_ in range(opt.healthy_prior_rounds if prior else 0):
+        x, free = fit.degrees.copy(), fit.free.copy()
+        r, jd = prewhiten(fit.residual, ar), prewhiten(fit.jac_degrees, ar)
+        if not healthy_prior_round(x, free, r, jd, float(r @ r), opt.healthy_prior_chi2):
+            break
+        progress(f"robust: {label} prior round {round_ + 1}: "
+                 f"{np.count_nonzero(~free)} units held healthy")
+        fit = joint_fit(problem, fit.theta, x, free, opt.robust_iterations,
+                        f"{label} prior round {round_ + 1}", progress)
+        history += fit.history
+        ar = residual_model(problem, fit)
+    fit.history = history
+    return fit, ar
+
+
+def reference_state(references: list[PassData], options: EstimationOptions,
+                    progress: Progress) -> tuple[np.ndarray | None, int]:
+    """The per-unit state g the reference passes fix (in order), and the passes it cost."""
+    state, passes = None, 0
+    for k, data in enumerate(references):
+        problem = JointProblem(data, options, reference=state)
+        fit, _ = fit_pass(problem, prior=False, label=f"reference {k + 1}", progress=progress)
+        previous = problem.reference
+        state = 1.0 - (1.0 - previous) * (1.0 - fit.degrees)
+        passes += problem.passes
+    return state, passes
+
+
+def robust(data: PassData, options: EstimationOptions, references: list[PassData] | None = None,
+           progress: Progress = lambda message: None) -> tuple[RobustFit, list[PhaseRecord]]:
+    """The robust estimate of one pass (degrees developed since the references, if given)."""
+    state, passes = reference_state(references or [], options, progress)
+    problem = JointProblem(data, options, reference=state)
+    fit, ar = fit_pass(problem, prior=True, label="pass", progress=progress)
+    se, theta_se = degree_errors(fit, ar)
+    d = fit.degrees
+    interval = np.column_stack([np.clip(d - Z95 * se, 0, 1), np.clip(d + Z95 * se, 0, 1)])
+    flagged = fit.free & (d - options.robust_flag_z * se > 0)
+    nuisances: tuple[Nuisance, ...] = data.calibration.nuisances
+    result = RobustFit(
+        d.copy(), se, interval, flagged, tuple(x.name for x in nuisances), fit.theta.copy(),
+        theta_se, tuple(x.unit for x in nuisances), ar, state, fit.history,
+        passes + problem.passes,
+    )
+    n = d.size
+    record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(fit.history), d.copy())
+    progress(f"robust: {np.count_nonzero(flagged)} units flagged, objective {fit.objective:.4e}")
+    return result, [record]
