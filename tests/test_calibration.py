@@ -1,15 +1,15 @@
-"""Nuisance calibration on the short track: factors applied, recovered, and fitted with degrees."""
+"""Nuisance calibration: factors applied to the model, the configured nuisances, the nominal
+signal (the fits are tested in test_robust.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from cmdea.calibration import Calibration, Nuisance, apply_factors
+from cmdea.calibration import Calibration, Nuisance, apply_factors, nuisances_from_config
+from cmdea.config import ConfigError, estimation_options, load_config
 from cmdea.irregularity import sample_profile
 from cmdea.model import CoupledModel
-from cmdea.noise import add_noise
-from cmdea.robust_draft import JointProblem, degree_intervals, joint_fit
 
 PADS_BODY = (
     Nuisance("rail_pad.stiffness", 0.6, 1.5, 1e-3, "-"),
@@ -52,47 +52,18 @@ def test_nominal_values_give_the_nominal_signal(calibration, rough_model):
     assert np.sqrt(np.mean((auto - plain) ** 2)) < 0.01 * np.sqrt(np.mean(auto**2))
 
 
-def _data(calibration, truth, damage, seed=1):
-    model = calibration.model(np.array(truth))
-    clean = model.simulate(damage[None]).wheel_acceleration[0]
-    return add_noise(clean, 0.01, np.random.default_rng(seed))
-
-
-def test_factors_recovered_within_their_standard_errors(calibration):
-    """Healthy short track, pads 10 % stiffer and car body 10 % heavier, 1 % noise: the joint
-    fit recovers both factors within 3 standard errors, each known to better than 1 %."""
-    geo = calibration.params.geometry
-    truth = np.array([1.1, 1.1])
-    measured = _data(calibration, truth, np.zeros(geo.n_units))
-    problem = JointProblem(calibration, measured)
-    fit = joint_fit(problem, calibration.nominal_values(), np.zeros(geo.n_estimated))
-    _, _, cov = degree_intervals(fit)
-    se = np.sqrt(np.diag(cov)[:2])
-    assert np.all(se < 0.01)
-    assert np.all(np.abs(fit.theta - truth) < 3 * se), (fit.theta, se)
-
-
-def test_joint_fit_leaves_only_the_noise_floor(calibration):
-    """Pads 10 % stiffer and car body 10 % heavier, two loose units, 1 % noise. The degrees
-    fitted jointly with the factors are those fitted with the factors held at the truth
-    (within half a standard error: what is left is the noise's doing, not the mismatch's);
-    holding the factors at their nominal values instead gives significant false alarms."""
-    geo = calibration.params.geometry
-    true = np.zeros(geo.n_estimated)
-    true[[2, 6]] = [0.6, 0.3]
-    damage = np.zeros(geo.n_units)
-    damage[geo.first_estimated_unit : geo.first_estimated_unit + geo.n_estimated] = true
-    truth = np.array([1.1, 1.1])
-    measured = _data(calibration, truth, damage)
-    fits = {}
-    for label, theta, fit_theta in (("joint", calibration.nominal_values(), np.ones(2, bool)),
-                                    ("oracle", truth, np.zeros(2, bool)),
-                                    ("nominal", calibration.nominal_values(), np.zeros(2, bool))):
-        fit = joint_fit(JointProblem(calibration, measured), theta, np.zeros(geo.n_estimated),
-                        fit_theta=fit_theta, iterations=30)
-        fits[label] = (fit, degree_intervals(fit, fit_theta=fit_theta)[0])
-    joint, se = fits["joint"]
-    assert np.all(np.abs(joint.degrees - fits["oracle"][0].degrees) < 0.5 * se)
-    nominal, se_nominal = fits["nominal"]
-    significant = (nominal.degrees > 0.05) & (nominal.degrees > 2.58 * se_nominal)
-    assert np.count_nonzero(significant & (true == 0)) >= 1
+def test_configured_nuisances(short_params):
+    """The ``estimation.calibrate`` entry: the six defaults as configured, bad entries named."""
+    options = estimation_options(load_config())
+    assert [n.name for n in options.calibrate] == [
+        "rail_pad.stiffness", "ca_mortar.stiffness_per_length",
+        "vehicle.primary_stiffness_per_axle_box", "vehicle.car_body_mass", "speed", "offset"]
+    assert options.calibrate[-1].unit == "m" and options.calibrate[-1].nominal == 0.0
+    with pytest.raises(ValueError, match="estimation.calibrate.rail.mass"):
+        nuisances_from_config({"rail.mass": {"lower": 0.5, "upper": 1.5}})
+    with pytest.raises(ValueError, match="estimation.calibrate.speed: the range"):
+        nuisances_from_config({"speed": {"lower": 1.01, "upper": 1.5}})
+    speed = {"speed": {"lower": 1.01}}
+    bad = load_config(overrides={"estimation": {"calibrate": {"value": speed}}})
+    with pytest.raises(ConfigError, match="estimation.calibrate.speed: needs lower and upper"):
+        estimation_options(bad)

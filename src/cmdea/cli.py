@@ -198,6 +198,46 @@ def _measured_model(config: dict, path: str):
     return measured, model
 
 
+def _reference(config: dict, path: str, model):
+    """A reference pass for the robust method: refused in one line unless it is a pass over
+    the same track layout at the same sampling rate (any speed in the model's range)."""
+    from cmdea.config import values
+
+    measured = _read_measured_or_usage(path, "--reference")
+    try:
+        theirs = values(yaml.safe_load(str(measured["attrs"]["config"])) or {}).get("geometry")
+    except (yaml.YAMLError, AttributeError, TypeError, KeyError):
+        theirs = None
+    if theirs != values(config)["geometry"]:
+        raise UsageError(f"--reference: {path}: another track layout (its /config geometry "
+                         "differs from the estimate's)")
+    rate = measured["sampling_rate_hz"]
+    ours = model.params.integration.sampling_rate
+    if abs(rate - ours) > 1e-9 * ours:
+        raise UsageError(f"--reference: {path}: sampling rate {rate:g} Hz, the measured pass's "
+                         f"{ours:g} Hz")
+    _, ref_model = _measured_model(config, path)
+    return ref_model, measured["signal/wheel_acceleration"], measured["track/damage"]
+
+
+def _read_measured_or_usage(path: str, option: str) -> dict:
+    from cmdea.hdf5io import InputFileError, read_measured
+
+    try:
+        return read_measured(path)
+    except InputFileError as exc:
+        raise UsageError(f"{option}: {exc}") from None
+
+
+def _robust_output(result) -> dict | None:
+    fit = result.robust
+    if fit is None:
+        return None
+    return {"names": fit.names, "values": fit.values, "standard_errors": fit.standard_errors,
+            "units": fit.units, "std": fit.std, "interval_95": fit.interval_95,
+            "flagged": fit.flagged, "flag_z": fit.flag_z, "reference_state": fit.reference_state}
+
+
 def _write_estimate(args, config: dict, measured: dict, result, scores: dict) -> None:
     from cmdea.hdf5io import write_estimate
 
@@ -227,6 +267,7 @@ def _write_estimate(args, config: dict, measured: dict, result, scores: dict) ->
         best_objective=history,
         phase_units=np.array([[p.units[0], p.units[-1]] for p in result.phases]),
         early_exit=np.array([p.early_exit for p in result.phases]),
+        robust=_robust_output(result),
     )
 
 
@@ -242,15 +283,19 @@ def cmd_estimate(args) -> None:
         raise UsageError(f"--threshold: {args.threshold} must be in [0, 1)")
     if args.start and args.method != "refined":
         raise UsageError("--start: only the refined method starts from an estimate")
+    if args.reference and args.method != "robust":
+        raise UsageError("--reference: only the robust method takes reference passes")
     config = load_config(args.config)
     options = estimation_options(config, args.generations)
     measured, model = _measured_model(config, args.input)
+    references = [_reference(config, path, model) for path in args.reference]
     start = _read_start(args.start) if args.start else None
     say = _progress(args.quiet)
     estimator = Estimator(model, measured["signal/wheel_acceleration"], measured["track/damage"],
                           options, progress=say)
     say(f"estimate: {args.method}, {model.geometry.n_estimated} units, seed {args.seed}")
-    result = estimator.run(args.method, np.random.default_rng(args.seed), start=start)
+    result = estimator.run(args.method, np.random.default_rng(args.seed), start=start,
+                           references=references)
     truth = measured["track/estimated_damage"]
     scores = metrics.summarize(truth, result.damage, args.threshold) if truth is not None else {}
     _write_estimate(args, config, measured, result, scores)
@@ -259,6 +304,9 @@ def cmd_estimate(args) -> None:
             f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
             f"{result.wall_time_s:.1f} s, {result.n_forward_evaluations} simulations"
         )
+    if result.robust is not None:
+        say(f"estimate: {int(result.robust.flagged.sum())} units flagged damaged "
+            f"(d - {result.robust.flag_z:g} std > 0)")
 
 
 def cmd_bench(args) -> None:
@@ -339,6 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", type=int, help="override estimation max_generations")
     p.add_argument("--start", help="refined only: start from this estimate file's /estimate/damage "
                    "(e.g. the improved estimate with the same seed) instead of running the GA")
+    p.add_argument("--reference", action="append", default=[], metavar="REF.h5",
+                   help="robust only: an earlier measured pass of the same train over the same "
+                   "stretch (any speed); the degrees reported are those developed since. "
+                   "Repeatable, oldest first")
     p.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD,
                    help="a unit counts as damaged when d > this, for the precision and recall "
                    f"against a known truth (default {DETECTION_THRESHOLD:g}, the workflow's "

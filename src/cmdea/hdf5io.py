@@ -258,8 +258,15 @@ def write_estimate(
     best_objective,
     phase_units,
     early_exit,
+    robust: dict | None = None,
 ) -> None:
-    """An estimate file (``cmdea estimate``): ``/estimate`` and its ``history``."""
+    """An estimate file (``cmdea estimate``): ``/estimate`` and its ``history``.
+
+    ``robust`` (the robust method) adds ``/estimate/calibration`` (name, value,
+    standard_error, unit of every calibrated nuisance), ``std``, ``interval_95`` (units x 2),
+    ``flagged`` and, after reference passes, ``reference_state``; its keys are those names
+    (``names``, ``values``, ``standard_errors``, ``units`` for the calibration).
+    """
     with atomic_h5(path) as fh:
         _write_root(fh, config_text, attrs)
         est = fh.create_group("estimate")
@@ -277,6 +284,30 @@ def write_estimate(
         write_dataset(hist, "phase_units", phase_units, "1",
                       description="first and last estimated unit of each phase (1-based)")
         write_dataset(hist, "early_exit", early_exit, "1")
+        if robust is not None:
+            _write_robust(est, robust)
+
+
+def _write_robust(est: h5py.Group, robust: dict) -> None:
+    cal = est.create_group("calibration")
+    text = h5py.string_dtype()
+    cal.create_dataset("name", data=np.array(robust["names"], dtype=object), dtype=text)
+    cal.create_dataset("unit", data=np.array(robust["units"], dtype=object), dtype=text)
+    write_dataset(cal, "value", robust["values"], "see unit",
+                  description="fitted nuisance: a factor on the named parameter ('-'), or m")
+    write_dataset(cal, "standard_error", robust["standard_errors"], "see unit",
+                  description="from the whitened Gauss-Newton curvature of the joint fit")
+    write_dataset(est, "std", robust["std"], "1",
+                  description="standard error of each unit's degree (AR residual model)")
+    write_dataset(est, "interval_95", robust["interval_95"], "1",
+                  description="two-sided 95 % interval of each unit's degree, clipped to [0, 1]")
+    write_dataset(est, "flagged", robust["flagged"].astype(np.int8), "1",
+                  flag_z=float(robust["flag_z"]),
+                  description="1 where d - flag_z * std > 0 (the unit is flagged damaged)")
+    if robust.get("reference_state") is not None:
+        write_dataset(est, "reference_state", robust["reference_state"], "1",
+                      description="per-unit state g the reference passes fixed; the degrees "
+                      "are those developed since: 1 - d_total = (1 - g)(1 - d)")
 
 
 def read_estimate(path: str | Path) -> dict[str, Any]:
@@ -295,7 +326,27 @@ def read_estimate(path: str | Path) -> dict[str, Any]:
             "objective_units": str(read_attrs(fh[objective]).get("units", "m^2/s^4"))
             if objective in fh else "m^2/s^4",
             "attrs": read_attrs(fh),
+            **_read_robust(fh),
         }
+
+
+def _read_robust(fh: h5py.File) -> dict[str, Any]:
+    """The robust method's datasets (None where absent)."""
+    out: dict[str, Any] = {name: _optional(fh, f"estimate/{name}")
+                           for name in ("std", "interval_95", "flagged", "reference_state")}
+    if out["flagged"] is not None:
+        out["flagged"] = out["flagged"].astype(bool)
+    if "estimate/calibration" in fh:
+        cal = fh["estimate/calibration"]
+        out["calibration"] = {
+            "name": [_plain(v) for v in cal["name"][()]],
+            "unit": [_plain(v) for v in cal["unit"][()]],
+            "value": cal["value"][()],
+            "standard_error": cal["standard_error"][()],
+        }
+    else:
+        out["calibration"] = None
+    return out
 
 
 # ------------------------------------------------------------------------------ effect index

@@ -31,6 +31,7 @@ TARGETS: dict[str, dict] = {
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
     "improved": {"value": 60.0, "unit": "s", "source": "project target, one core"},
     "regular": {"value": 300.0, "unit": "s", "source": "project target, one core"},
+    "robust": {"value": 120.0, "unit": "s", "source": "project target, one core (issue 9)"},
     "paper_improved": {
         "value": 15 * 3600.0, "unit": "s", "source": "paper Table 4, MATLAB on a 4 GHz processor"
     },
@@ -149,6 +150,7 @@ def _estimation_run(method: str, damage: str, progress) -> dict:
         )
         progress(f"bench: cmdea estimate --method {method} ({damage}, seed 0)")
         t0 = time.perf_counter()
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         subprocess.run(
             [
                 sys.executable,
@@ -168,11 +170,14 @@ def _estimation_run(method: str, damage: str, progress) -> dict:
             env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
         )
         wall = time.perf_counter() - t0
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
         import h5py
 
         with h5py.File(out, "r") as fh:
             return {
                 "wall_time_s_process": wall,
+                "cpu_time_s_process": cpu,
                 "wall_time_s_estimation": float(fh.attrs["wall_time_s"]),
                 "E": float(fh.attrs["E"]),
                 "n_forward_evaluations": int(fh.attrs["n_forward_evaluations"]),
@@ -247,7 +252,7 @@ def run_bench(
     if damage is not None and not quick:
         report["estimation"] = {
             method: _estimation_report(method, damage, progress)
-            for method in ("improved", "regular")
+            for method in ("improved", "regular", "robust")
         }
     elif not quick:
         report["estimation_note"] = "no damage case given: estimation not timed"
@@ -257,8 +262,9 @@ def run_bench(
 
 def _estimation_report(method: str, damage: str, progress) -> dict:
     run = _estimation_run(method, damage, progress)
-    paper = _target(f"paper_{method}")
     run["target_s"] = _target(method)
-    run["paper_time_s"] = paper
-    run["speedup_vs_paper"] = paper / run["wall_time_s_process"]
+    if f"paper_{method}" in TARGETS:  # the robust method has no counterpart in the paper
+        paper = _target(f"paper_{method}")
+        run["paper_time_s"] = paper
+        run["speedup_vs_paper"] = paper / run["wall_time_s_process"]
     return run

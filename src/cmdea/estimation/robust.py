@@ -90,6 +90,7 @@ class RobustFit:
     std: np.ndarray
     interval_95: np.ndarray  # (n_units, 2)
     flagged: np.ndarray  # bool per unit
+    flag_z: float  # the flag rule: d - flag_z * std > 0
     names: tuple[str, ...]  # calibrated nuisances
     values: np.ndarray
     standard_errors: np.ndarray
@@ -131,8 +132,10 @@ class JointProblem:
         out[:, f : f + self.geo.n_estimated] = 1.0 - (1.0 - self.reference) * (1.0 - degrees)
         return out
 
-    def evaluate(self, theta: np.ndarray, degrees: np.ndarray, with_degrees: bool = True):
-        """(residual, d r / d theta, d r / d degrees) over the compared samples."""
+    def evaluate(self, theta: np.ndarray, degrees: np.ndarray, with_degrees: bool = True,
+                 with_theta: bool = True):
+        """(residual, d r / d theta, d r / d degrees) over the compared samples (a Jacobian
+        not asked for is zero)."""
         n, spacing = self.geo.n_estimated, self.spacing
         step = self.options.refine_jacobian_step
         h = np.where(degrees + step <= 1.0, step, -step)
@@ -141,9 +144,12 @@ class JointProblem:
             for c in range(spacing):
                 batch[c + 1, c::spacing] += h[c::spacing]
         acc, _ = self.cal.signals(theta, self.full(batch))
-        self.passes += 1 + len(self.cal.nuisances)
         r = acc[0] - self.measured
-        _, jt = self.cal.nuisance_jacobian(theta, self.full(degrees)[0], base=acc[0])
+        self.passes += 1
+        jt = np.zeros((r.size, theta.size))
+        if with_theta:
+            _, jt = self.cal.nuisance_jacobian(theta, self.full(degrees)[0], base=acc[0])
+            self.passes += theta.size
         jd = np.zeros((r.size, n))
         if with_degrees:
             pos = self.cal.model(theta).position_m[: r.size]
@@ -160,16 +166,16 @@ class JointProblem:
 
 def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
               free: np.ndarray, iterations: int, label: str,
-              progress: Progress = lambda message: None) -> JointFit:
-    """Bounded Levenberg-Marquardt over the nuisances and the free units (the refined
-    method's damping rules and stopping tests)."""
+              progress: Progress = lambda message: None, fit_theta: bool = True) -> JointFit:
+    """Bounded Levenberg-Marquardt over the nuisances (unless ``fit_theta`` is False) and the
+    free units (the refined method's damping rules and stopping tests)."""
     opt = problem.options
     n, p = degrees.size, theta.size
     lo_t, hi_t = problem.cal.bounds()
     lo, hi = np.concatenate([lo_t, np.zeros(n)]), np.concatenate([hi_t, np.ones(n)])
     z = np.concatenate([theta, np.where(free, degrees, 0.0)])
-    active = np.concatenate([np.ones(p, bool), free])
-    r, jt, jd = problem.evaluate(z[:p], z[p:])
+    active = np.concatenate([np.full(p, fit_theta), free])
+    r, jt, jd = problem.evaluate(z[:p], z[p:], with_theta=fit_theta)
     f = float(r @ r)
     history = [f]
     lam, rejected = opt.refine_initial_damping, 0
@@ -185,7 +191,7 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
                 np.max(np.abs(dz[:p])) < 1e-7:
             break
         z_new = np.clip(z + dz, lo, hi)
-        r_new, jt_new, jd_new = problem.evaluate(z_new[:p], z_new[p:])
+        r_new, jt_new, jd_new = problem.evaluate(z_new[:p], z_new[p:], with_theta=fit_theta)
         f_new = float(r_new @ r_new)
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
@@ -289,9 +295,13 @@ def fit_pass(problem: JointProblem, prior: bool, label: str,
     theta = calibrate_on_known(problem, problem.cal.nominal_values(),
                                opt.robust_calibration_iterations, progress)
     free = np.ones(n, bool)
-    fit = joint_fit(problem, theta, np.zeros(n), free, opt.robust_iterations, label, progress)
+    # The degrees first, the nuisances held at their known-track values: from d = 0 a loose
+    # unit is far from the start, and a joint step there moves the factors to absorb it.
+    first = joint_fit(problem, theta, np.zeros(n), free, opt.robust_iterations,
+                      f"{label} degrees", progress, fit_theta=False)
+    fit = joint_fit(problem, theta, first.degrees, free, opt.robust_iterations, label, progress)
     ar = residual_model(problem, fit)
-    history = list(fit.history)
+    history = first.history + fit.history
     for round_ in range(opt.healthy_prior_rounds if prior else 0):
         x, free = fit.degrees.copy(), fit.free.copy()
         r, jd = prewhiten(fit.residual, ar), prewhiten(fit.jac_degrees, ar)
@@ -308,33 +318,41 @@ def fit_pass(problem: JointProblem, prior: bool, label: str,
 
 
 def reference_state(references: list[PassData], options: EstimationOptions,
-                    progress: Progress) -> tuple[np.ndarray | None, int]:
-    """The per-unit state g the reference passes fix (in order), and the passes it cost."""
-    state, passes = None, 0
+                    progress: Progress) -> tuple[np.ndarray | None, np.ndarray | None, int]:
+    """The per-unit state g the reference passes fix (in order), its standard error and the
+    passes it cost."""
+    state, se_state, passes = None, None, 0
     for k, data in enumerate(references):
         problem = JointProblem(data, options, reference=state)
-        fit, _ = fit_pass(problem, prior=False, label=f"reference {k + 1}", progress=progress)
+        fit, ar = fit_pass(problem, prior=False, label=f"reference {k + 1}", progress=progress)
+        se_step, _ = degree_errors(fit, ar)
         previous = problem.reference
+        se_previous = np.zeros_like(previous) if se_state is None else se_state
         state = 1.0 - (1.0 - previous) * (1.0 - fit.degrees)
+        se_state = np.hypot(se_previous * (1.0 - fit.degrees), se_step * (1.0 - previous))
         passes += problem.passes
-    return state, passes
+    return state, se_state, passes
 
 
 def robust(data: PassData, options: EstimationOptions, references: list[PassData] | None = None,
            progress: Progress = lambda message: None) -> tuple[RobustFit, list[PhaseRecord]]:
     """The robust estimate of one pass (degrees developed since the references, if given)."""
-    state, passes = reference_state(references or [], options, progress)
+    state, se_state, passes = reference_state(references or [], options, progress)
     problem = JointProblem(data, options, reference=state)
     fit, ar = fit_pass(problem, prior=True, label="pass", progress=progress)
     se, theta_se = degree_errors(fit, ar)
     d = fit.degrees
+    if state is not None:
+        # The developed degree d = 1 - (1 - D) / (1 - g) carries the reference's error too,
+        # taken as independent of this pass's (conservative: the two fits share the scatter).
+        se = np.hypot(se, se_state * (1.0 - d) / np.maximum(1.0 - state, 1e-3))
     interval = np.column_stack([np.clip(d - Z95 * se, 0, 1), np.clip(d + Z95 * se, 0, 1)])
     flagged = fit.free & (d - options.robust_flag_z * se > 0)
     nuisances: tuple[Nuisance, ...] = data.calibration.nuisances
     result = RobustFit(
-        d.copy(), se, interval, flagged, tuple(x.name for x in nuisances), fit.theta.copy(),
-        theta_se, tuple(x.unit for x in nuisances), ar, state, fit.history,
-        passes + problem.passes,
+        d.copy(), se, interval, flagged, options.robust_flag_z,
+        tuple(x.name for x in nuisances), fit.theta.copy(), theta_se,
+        tuple(x.unit for x in nuisances), ar, state, fit.history, passes + problem.passes,
     )
     n = d.size
     record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(fit.history), d.copy())
