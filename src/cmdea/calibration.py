@@ -176,8 +176,10 @@ class Calibration:
             raise ModelError(f"calibrate: nuisance values {values} give no model: {exc}") from None
 
     def signals(self, theta: np.ndarray, damage: np.ndarray,
-                state: SimulationState | None = None) -> tuple[np.ndarray, SimulationState]:
-        """Wheel acceleration (batch x n_samples) of a damage batch from the static state.
+                state: SimulationState | None = None,
+                n_samples: int | None = None) -> tuple[np.ndarray, SimulationState]:
+        """Wheel acceleration (batch x n_samples, default ``self.n_samples``) of a damage batch
+        from the static state.
 
         The static state is that of the first damage row, shared by the batch (the estimated
         units lie ahead of the standing car, so their degrees barely move its equilibrium);
@@ -188,12 +190,14 @@ class Calibration:
         if state is None:
             state = model.static_state(damage[:1])
         start = state.select([0] * damage.shape[0])
-        acc = model.simulate(damage, start, n_samples=self.n_samples - 1).wheel_acceleration
+        n = self.n_samples if n_samples is None else min(int(n_samples), self.n_samples)
+        acc = model.simulate(damage, start, n_samples=n - 1).wheel_acceleration
         first = np.repeat(state.A[:1, 6], damage.shape[0])[:, None]
         return np.concatenate([first, acc], axis=1), state
 
     def nuisance_jacobian(self, theta: np.ndarray, damage: np.ndarray,
-                          base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                          base: np.ndarray | None = None,
+                          n_samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(signal, d signal / d theta) for one damage vector: forward differences.
 
         The step of a factor is relative to its nominal value; a step that would leave the
@@ -201,12 +205,12 @@ class Calibration:
         """
         theta = np.asarray(theta, dtype=float)
         if base is None:
-            base = self.signals(theta, damage)[0][0]
+            base = self.signals(theta, damage, n_samples=n_samples)[0][0]
         jac = np.empty((base.size, theta.size))
         upper = self.bounds()[1]
         for k, nuisance in enumerate(self.nuisances):
             h = nuisance.step if theta[k] + nuisance.step <= upper[k] else -nuisance.step
             shifted = theta.copy()
             shifted[k] += h
-            jac[:, k] = (self.signals(shifted, damage)[0][0] - base) / h
+            jac[:, k] = (self.signals(shifted, damage, n_samples=base.size)[0][0] - base) / h
         return base, jac

@@ -133,9 +133,9 @@ class JointProblem:
         return out
 
     def evaluate(self, theta: np.ndarray, degrees: np.ndarray, with_degrees: bool = True,
-                 with_theta: bool = True):
-        """(residual, d r / d theta, d r / d degrees) over the compared samples (a Jacobian
-        not asked for is zero)."""
+                 with_theta: bool = True, upto: int | None = None):
+        """(residual, d r / d theta, d r / d degrees) over the compared samples before sample
+        ``upto`` (default all; a Jacobian not asked for is zero)."""
         n, spacing = self.geo.n_estimated, self.spacing
         step = self.options.refine_jacobian_step
         h = np.where(degrees + step <= 1.0, step, -step)
@@ -143,8 +143,8 @@ class JointProblem:
         if with_degrees:
             for c in range(spacing):
                 batch[c + 1, c::spacing] += h[c::spacing]
-        acc, _ = self.cal.signals(theta, self.full(batch))
-        r = acc[0] - self.measured
+        acc, _ = self.cal.signals(theta, self.full(batch), n_samples=upto)
+        r = acc[0] - self.measured[: acc.shape[1]]
         self.passes += 1
         jt = np.zeros((r.size, theta.size))
         if with_theta:
@@ -160,7 +160,7 @@ class JointProblem:
                 for i in range(c, n, spacing):
                     band = (band_of >= i) & (band_of < i + spacing)
                     jd[band, i] = diff[band] / h[i]
-        keep = self.compared
+        keep = self.compared[: r.size]
         return r[keep], jt[keep], jd[keep]
 
 
@@ -211,12 +211,14 @@ def calibrate_on_known(problem: JointProblem, theta: np.ndarray, iterations: int
                        progress: Progress) -> np.ndarray:
     """The nuisances fitted on the samples over the known track, every degree at 0 (bounded
     Gauss-Newton with Marquardt damping); the start of the joint fit."""
-    mask = problem.over_known[problem.compared]
-    if np.count_nonzero(mask) < 20 * theta.size:
+    known = problem.over_known
+    if np.count_nonzero(known) < 20 * theta.size:
         return theta  # too little known track: the joint fit starts from the nominal values
+    upto = int(np.flatnonzero(known)[-1]) + 1  # simulate only as far as the known track
+    mask = known[:upto][problem.compared[:upto]]
     lo, hi = problem.cal.bounds()
     zeros = np.zeros(problem.geo.n_estimated)
-    r, jt, _ = problem.evaluate(theta, zeros, with_degrees=False)
+    r, jt, _ = problem.evaluate(theta, zeros, with_degrees=False, upto=upto)
     r, jt, f, lam = r[mask], jt[mask], float(r[mask] @ r[mask]), 1e-4
     for it in range(iterations):
         scale = np.sqrt(np.maximum(np.sum(jt**2, axis=0), _TINY))
@@ -224,13 +226,16 @@ def calibrate_on_known(problem: JointProblem, theta: np.ndarray, iterations: int
         step = lsq_linear(a, np.concatenate([-r, np.zeros(theta.size)]),
                           bounds=(lo - theta, hi - theta)).x
         trial = np.clip(theta + step, lo, hi)
-        r_new, jt_new, _ = problem.evaluate(trial, zeros, with_degrees=False)
+        r_new, jt_new, _ = problem.evaluate(trial, zeros, with_degrees=False, upto=upto)
         f_new = float(r_new[mask] @ r_new[mask])
+        gain = (f - f_new) / max(f, _TINY)
         if f_new < f:
             theta, r, jt, f, lam = trial, r_new[mask], jt_new[mask], f_new, max(lam / 3, 1e-9)
         else:
             lam *= 4.0
         progress(f"robust: known track iteration {it + 1} objective {f:.4e}")
+        if 0 <= gain < problem.options.refine_ftol:
+            break  # converged: a further step gains nothing
     return theta
 
 
