@@ -407,3 +407,10 @@ estimation:
       robust method: a unit is flagged when d - z se > 0; 2.326 is the one-sided 99 % normal
       quantile, so at most 1 % of healthy units left free are flagged by chance (the target is
       <= 1 per 100; the two-sided 95 % rule flags 2.5 % by construction)
+  robust_flag_min_degree:
+    value: 0.05
+    unit: "-"
+    source: >-
+      robust method: a unit is flagged only if its degree also exceeds this (the workflow's
+      detection_threshold): with little noise the intervals are so narrow that a degree of a
+      few thousandths left by model error would be significant, yet not worth acting on

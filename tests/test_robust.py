@@ -126,9 +126,10 @@ def files(tmp_path_factory):
         "estimation": {"calibrate": {"value": {"rail_pad.stiffness":
                                                {"lower": 0.6, "upper": 1.5}}}},
     }))
-    meas = d / "meas.h5"
+    clean, meas = d / "clean.h5", d / "meas.h5"
     assert main(["simulate", "--config", str(cfg), "--damage", "4:0.5", "--seed", "7",
-                 "-o", str(meas)]) == 0
+                 "-o", str(clean)]) == 0
+    assert main(["noise", str(clean), "--level", "0.01", "--seed", "1", "-o", str(meas)]) == 0
     return d, cfg, meas
 
 
@@ -169,3 +170,19 @@ def test_cli_refuses_a_reference_of_another_pass(files, capsys, edit, message):
     err = capsys.readouterr().err.strip()
     assert "--reference" in err and message in err and "\n" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("key, value", [("robust_flag_z", 0.0), ("robust_ar_order", -1),
+                                        ("robust_settle_m", -1.0), ("robust_iterations", 0)])
+def test_bad_robust_settings_are_refused(key, value):
+    from cmdea.config import ConfigError, estimation_options, load_config
+
+    with pytest.raises(ConfigError, match=f"^estimation.{key}"):
+        estimation_options(load_config(overrides={"estimation": {key: value}}))
+
+
+def test_references_only_for_the_robust_method(rough_model):
+    estimator = Estimator(rough_model, np.zeros(rough_model.n_samples))
+    with pytest.raises(ValueError, match="^references: only the robust method"):
+        estimator.run("refined", np.random.default_rng(0), start=np.zeros(10),
+                      references=[(rough_model, np.zeros(rough_model.n_samples), None)])

@@ -70,6 +70,7 @@ class EstimationOptions:
     robust_settle_m: float = 0.0
     robust_ar_order: int = 4
     robust_flag_z: float = 2.326
+    robust_flag_min_degree: float = 0.05
 
     def validate(self) -> None:
         """Raise ValueError naming the first setting outside its allowed range."""
@@ -142,6 +143,9 @@ class EstimationOptions:
                                  f"number >= {low}")
         if not (_finite(self.robust_settle_m) and self.robust_settle_m >= 0):
             raise ValueError(f"estimation.robust_settle_m: {self.robust_settle_m} must be >= 0")
+        if not (_finite(self.robust_flag_min_degree) and 0 <= self.robust_flag_min_degree < 1):
+            raise ValueError(f"estimation.robust_flag_min_degree: {self.robust_flag_min_degree} "
+                             "must be in [0, 1)")
         if not (_finite(self.robust_flag_z) and self.robust_flag_z > 0):
             raise ValueError(f"estimation.robust_flag_z: {self.robust_flag_z} must be > 0")
 

@@ -17,7 +17,8 @@ The residual model: under model mismatch the residuals are not white, so an AR(p
 (``robust_ar_order``) is fitted by Yule-Walker to the residuals over the known track and both
 the residual and the Jacobian are prewhitened with it; the per-unit standard errors are those
 of the whitened Gauss-Newton curvature. A unit is flagged damaged only when its one-sided
-interval at ``robust_flag_z`` standard errors excludes 0.
+interval at ``robust_flag_z`` standard errors excludes 0 and its degree exceeds
+``robust_flag_min_degree``.
 
 A reference pass (an earlier measured pass of the same stretch, another speed allowed) fixes the
 local track state: a per-unit state g is fitted on it (no prior: scatter is everywhere) with
@@ -352,7 +353,8 @@ def robust(data: PassData, options: EstimationOptions, references: list[PassData
         # taken as independent of this pass's (conservative: the two fits share the scatter).
         se = np.hypot(se, se_state * (1.0 - d) / np.maximum(1.0 - state, 1e-3))
     interval = np.column_stack([np.clip(d - Z95 * se, 0, 1), np.clip(d + Z95 * se, 0, 1)])
-    flagged = fit.free & (d - options.robust_flag_z * se > 0)
+    flagged = (fit.free & (d - options.robust_flag_z * se > 0)
+               & (d > options.robust_flag_min_degree))
     nuisances: tuple[Nuisance, ...] = data.calibration.nuisances
     result = RobustFit(
         d.copy(), se, interval, flagged, options.robust_flag_z,
