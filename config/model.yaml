@@ -414,3 +414,11 @@ estimation:
       robust method: a unit is flagged only if its degree also exceeds this (the workflow's
       detection_threshold): with little noise the intervals are so narrow that a degree of a
       few thousandths left by model error would be significant, yet not worth acting on
+  robust_start_improved:
+    value: true
+    unit: "-"
+    source: >-
+      robust method: the degrees start from the improved (phased GA) estimate, as in the refined
+      method; from d = 0 on the paper's track (a unit at d = 1) every Levenberg-Marquardt step
+      was rejected (objective 3.07e3 unchanged after 3 steps); false: start from d = 0 (enough
+      on the short test track)

@@ -40,7 +40,7 @@ def mismatch(short_params, rough_model):
     truth = CoupledModel(apply_factors(short_params, TRUTH), 300.0,
                          rough_model.irregularity_x, rough_model.irregularity_z)
     clean = truth.simulate(_full(geo, true)[None]).wheel_acceleration[0]
-    options = EstimationOptions(calibrate=PADS_BODY)
+    options = EstimationOptions(calibrate=PADS_BODY, robust_start_improved=False)
     fits, signals = {}, {}
     for seed in SEEDS:
         signals[seed] = add_noise(clean, NOISE, np.random.default_rng(seed))
@@ -102,7 +102,7 @@ def test_reference_pass_gives_the_degrees_developed_since(short_params, rough_mo
 
     reference = (CoupledModel(short_params, 270.0, x, z),
                  measured(270.0, 1.05, np.zeros(geo.n_estimated), 11), None)
-    options = EstimationOptions(calibrate=PADS_BODY)
+    options = EstimationOptions(calibrate=PADS_BODY, robust_start_improved=False)
     later = measured(300.0, 1.10, new, 12)
     fit = Estimator(rough_model, later, None, options).run(
         "robust", np.random.default_rng(0), references=[reference]).robust

@@ -50,7 +50,12 @@ class Estimator(PassWindows):
         self.n_evaluations = self.n_samples_simulated = 0
         improved_damage, fit = None, None
         if method == "robust":
-            fit, phases = self._robust(references or [])
+            if self.options.robust_start_improved:
+                improved_damage, phases = improved(self, rng)
+            else:
+                phases = []
+            fit, robust_phases = self._robust(references or [], improved_damage)
+            phases = phases + robust_phases
             damage = fit.degrees
         elif method == "improved":
             damage, phases = improved(self, rng)
@@ -74,7 +79,7 @@ class Estimator(PassWindows):
             fit,
         )
 
-    def _robust(self, references: list[Reference]):
+    def _robust(self, references: list[Reference], start: np.ndarray | None):
         nuisances = self.options.calibrate
         if references:
             # A uniform mortar factor is a uniform degree: the reference's state replaces it.
@@ -82,7 +87,7 @@ class Estimator(PassWindows):
         data = pass_data(self.model, self.measured, self.known, nuisances)
         refs = [pass_data(model, measured, known, nuisances)
                 for model, measured, known in references]
-        fit, phases = robust(data, self.options, refs, self.progress)
+        fit, phases = robust(data, self.options, refs, self.progress, start)
         self.n_evaluations += fit.passes
         return fit, phases
 

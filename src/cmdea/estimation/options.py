@@ -64,6 +64,7 @@ class EstimationOptions:
     healthy_prior_rounds: int = 4
     # The robust method.
     calibrate: tuple[Nuisance, ...] = DEFAULT_NUISANCES
+    robust_start_improved: bool = True
     robust_calibration_iterations: int = 6
     robust_iterations: int = 12
     robust_guard_units: int = 4

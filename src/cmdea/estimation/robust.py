@@ -292,10 +292,10 @@ def degree_errors(fit: JointFit, ar: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 # ---------------------------------------------------------------------------- the method
-def fit_pass(problem: JointProblem, prior: bool, label: str,
-             progress: Progress) -> tuple[JointFit, np.ndarray]:
-    """Known track, then the whole pass, then (if ``prior``) the healthy-prior rounds; the
-    fit and its residual model."""
+def fit_pass(problem: JointProblem, prior: bool, label: str, progress: Progress,
+             start: np.ndarray | None = None) -> tuple[JointFit, np.ndarray]:
+    """Known track, then the whole pass from ``start`` (default d = 0), then (if ``prior``)
+    the healthy-prior rounds; the fit and its residual model."""
     opt = problem.options
     n = problem.geo.n_estimated
     theta = calibrate_on_known(problem, problem.cal.nominal_values(),
@@ -303,7 +303,8 @@ def fit_pass(problem: JointProblem, prior: bool, label: str,
     free = np.ones(n, bool)
     # The degrees first, the nuisances held at their known-track values: from d = 0 a loose
     # unit is far from the start, and a joint step there moves the factors to absorb it.
-    first = joint_fit(problem, theta, np.zeros(n), free, opt.robust_iterations,
+    start = np.zeros(n) if start is None else np.clip(np.asarray(start, float), 0.0, 1.0)
+    first = joint_fit(problem, theta, start, free, opt.robust_iterations,
                       f"{label} degrees", progress, fit_theta=False)
     fit = joint_fit(problem, theta, first.degrees, free, opt.robust_iterations, label, progress)
     ar = residual_model(problem, fit)
@@ -341,11 +342,13 @@ def reference_state(references: list[PassData], options: EstimationOptions,
 
 
 def robust(data: PassData, options: EstimationOptions, references: list[PassData] | None = None,
-           progress: Progress = lambda message: None) -> tuple[RobustFit, list[PhaseRecord]]:
-    """The robust estimate of one pass (degrees developed since the references, if given)."""
+           progress: Progress = lambda message: None,
+           start: np.ndarray | None = None) -> tuple[RobustFit, list[PhaseRecord]]:
+    """The robust estimate of one pass (degrees developed since the references, if given),
+    the degrees started from ``start`` (default 0)."""
     state, se_state, passes = reference_state(references or [], options, progress)
     problem = JointProblem(data, options, reference=state)
-    fit, ar = fit_pass(problem, prior=True, label="pass", progress=progress)
+    fit, ar = fit_pass(problem, prior=True, label="pass", progress=progress, start=start)
     se, theta_se = degree_errors(fit, ar)
     d = fit.degrees
     if state is not None:
