@@ -31,6 +31,7 @@ METHOD_LABELS = _labels(METHODS, {
     "improved": "CMDEA (paper's improved GA)",
     "regular": "regular GA (paper's baseline)",
     "refined": "refined CMDEA (ours)",
+    "robust": "robust CMDEA (ours: calibrated, with intervals)",
 }, "method")
 SPECTRUM_LABELS = _labels(SPECTRA, {
     "china": "China ballastless spectrum",
