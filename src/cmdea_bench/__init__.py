@@ -31,7 +31,7 @@ TARGETS: dict[str, dict] = {
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
     "improved": {"value": 60.0, "unit": "s", "source": "project target, one core"},
     "regular": {"value": 300.0, "unit": "s", "source": "project target, one core"},
-    "robust": {"value": 120.0, "unit": "s", "source": "project target, one core (issue 9)"},
+    "robust": {"value": 120.0, "unit": "s", "source": "project target, one core"},
     "paper_improved": {
         "value": 15 * 3600.0, "unit": "s", "source": "paper Table 4, MATLAB on a 4 GHz processor"
     },
