@@ -26,11 +26,12 @@ $defs:
     pattern: "^$|^ *[1-9][0-9]* *: *(0(\\.[0-9]*)?|1(\\.0*)?|\\.[0-9]+) *(, *[1-9][0-9]* *: *(0(\\.[0-9]*)?|1(\\.0*)?|\\.[0-9]+) *)*$"
   method:
     type: string
-    enum: [improved, regular, refined]
+    enum: [improved, regular, refined, robust]
     description: >-
       improved: the paper's CMDEA (shifting-window GA with the healthy first seed);
       regular: one GA over all units at once (paper Table 4); refined: CMDEA followed by a
-      local refinement of every phase.
+      bounded Levenberg-Marquardt fit of all units with a healthy prior; robust: the refined
+      fit with the model's nuisances calibrated on known track, intervals and flags.
   paper_E:
     description: The paper's error E (Eq. 13) for this scenario, by method.
     type: object
@@ -39,6 +40,7 @@ $defs:
       improved: {type: number, exclusiveMinimum: 0}
       regular: {type: number, exclusiveMinimum: 0}
       refined: {type: number, exclusiveMinimum: 0}
+      robust: {type: number, exclusiveMinimum: 0}
   scenario_names:
     type: array
     items: {type: string, pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
