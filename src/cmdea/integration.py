@@ -28,6 +28,98 @@ W0 = FIRST_WHEELSET_DOF
 N_WHEELS = N_WHEELSETS
 
 
+class SineSplit(NamedTuple):
+    """A sine coupling S[i, k] = Y_k(x_i) at points x_i = (i + 1/2) L / N (N even), reduced
+    exactly to half-size products (``exact`` False: not that geometry, the dense shapes serve).
+
+    Two symmetries of sin(pi m (i + 1/2) / N) make it so: a mode above N folds onto mode
+    2N - m (and m + 2N onto -m), so only the N base modes remain; and point N-1-i mirrors point
+    i with the sign (-1)^(m+1), so the odd base modes see only the sum of the mirrored pair and
+    the even ones only its difference. S r = [O + E; flip(O - E)] with O = odd @ r_odd,
+    E = even @ r_even on the first N/2 points: 2.85x fewer multiplications for 228 rail modes
+    at 160 pads, 2x for 80 support modes at 320 mortar points.
+    """
+
+    exact: bool
+    fold_index: np.ndarray  # (modes,) base mode index (m - 1) each mode folds onto, -1: none
+    fold_sign: np.ndarray  # (modes,) its sign
+    odd: np.ndarray  # (N/2, odd base modes) shapes of modes 1, 3, ... on the first half
+    even: np.ndarray  # (N/2, even base modes) modes 2, 4, ...
+    odd_t: np.ndarray  # transposes, C-contiguous
+    even_t: np.ndarray
+
+
+class SplitWork(NamedTuple):
+    """Scratch of one split coupling: base-mode amplitudes, half-point sums and differences."""
+
+    modes_odd: np.ndarray  # (odd base modes, batch)
+    modes_even: np.ndarray  # (even base modes, batch)
+    half_sum: np.ndarray  # (N/2, batch)
+    half_diff: np.ndarray  # (N/2, batch)
+
+
+def _fold_map(n_modes: int, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Base mode index and sign of modes 1..n_modes at the points (i + 1/2) L / n_points."""
+    m = np.arange(1, n_modes + 1) % (4 * n_points)
+    sign = np.where(m > 2 * n_points, -1.0, 1.0)
+    m = np.where(m > 2 * n_points, m - 2 * n_points, m)
+    m = np.where(m > n_points, 2 * n_points - m, m)
+    vanishes = (m == 0) | (m == 2 * n_points)
+    return np.where(vanishes, -1, m - 1).astype(np.int64), np.where(vanishes, 0.0, sign)
+
+
+def no_split() -> SineSplit:
+    """The dense fallback: empty arrays of the split's types."""
+    e2 = np.zeros((0, 0))
+    return SineSplit(False, np.zeros(0, np.int64), np.zeros(0), e2, e2, e2, e2)
+
+
+def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineSplit:
+    """The exact split of ``shapes`` (points x modes), or ``no_split()`` unless the points sit
+    at (i + 1/2) dx with L = N dx, N even, and the split rebuilds the shapes to 1e-12."""
+    n_points, n_modes = shapes.shape
+    dx = length / max(n_points, 1)
+    at_midpoints = n_points >= 2 and n_points % 2 == 0 and np.allclose(
+        points_x, (np.arange(n_points) + 0.5) * dx, rtol=0.0, atol=1e-12 * length
+    )
+    if not at_midpoints:
+        return no_split()
+    index, sign = _fold_map(n_modes, n_points)
+    n_base = min(n_points, n_modes)
+    if index.max() >= n_base:  # a fold onto a base mode the shapes do not hold
+        return no_split()
+    half = n_points // 2
+    base = shapes[:half, :n_base]
+    odd, even = np.ascontiguousarray(base[:, 0::2]), np.ascontiguousarray(base[:, 1::2])
+    split = SineSplit(True, index, sign, odd, even, np.ascontiguousarray(odd.T),
+                      np.ascontiguousarray(even.T))
+    if not np.allclose(dense_from_split(split, n_points), shapes, rtol=0.0,
+                       atol=1e-12 * np.abs(shapes).max()):
+        return no_split()
+    return split
+
+
+def dense_from_split(split: SineSplit, n_points: int) -> np.ndarray:
+    """The (points x modes) shapes the split stands for (the check of ``sine_split``)."""
+    half = n_points // 2
+    base = np.zeros((half, split.odd.shape[1] + split.even.shape[1]))
+    base[:, 0::2], base[:, 1::2] = split.odd, split.even
+    mirror = np.where(np.arange(base.shape[1]) % 2 == 0, 1.0, -1.0)  # (-1)^(m+1), m = j + 1
+    full = np.vstack([base, (base * mirror)[::-1]])
+    cols = np.where(split.fold_index >= 0, split.fold_index, 0)
+    return full[:, cols] * split.fold_sign
+
+
+def make_split_work(split: SineSplit, n_batch: int) -> SplitWork:
+    """Scratch for one split coupling (empty arrays for the dense fallback)."""
+    return SplitWork(
+        np.zeros((split.odd.shape[1], n_batch)),
+        np.zeros((split.even.shape[1], n_batch)),
+        np.zeros((split.odd.shape[0], n_batch)),
+        np.zeros((split.odd.shape[0], n_batch)),
+    )
+
+
 class KernelData(NamedTuple):
     """What the force evaluation needs of a built model (arrays C-contiguous, SI units).
 
@@ -68,6 +160,8 @@ class KernelData(NamedTuple):
     support_shapes: np.ndarray  # (CA points, support modes)
     support_shapes_t: np.ndarray  # (support modes, CA points)
     hertz_g: float  # m/N^(2/3)
+    rail_split: SineSplit  # pad_rail_shapes as half-size products (or exact False)
+    support_split: SineSplit  # support_shapes likewise
 
 
 class KernelWork(NamedTuple):
@@ -88,6 +182,8 @@ class KernelWork(NamedTuple):
     pad_v: np.ndarray  # (pads, batch) or empty
     support_v: np.ndarray  # (support modes, batch) or empty
     ca_v: np.ndarray  # (CA points, batch) or empty
+    rail_split: SplitWork  # scratch of the split rail coupling
+    support_split: SplitWork
 
 
 def make_work(data: KernelData, n_slab_dofs: int, n_batch: int) -> KernelWork:
@@ -112,6 +208,8 @@ def make_work(data: KernelData, n_slab_dofs: int, n_batch: int) -> KernelWork:
         general(n_pads, not data.uniform_pads),
         general(n_support, not data.uniform_ca),
         general(n_ca, not data.uniform_ca),
+        make_split_work(data.rail_split, n_batch),
+        make_split_work(data.support_split, n_batch),
     )
 
 
@@ -125,12 +223,59 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def _matmul(a, b, out):  # pragma: no cover - compiled
-    """out = a @ b without allocation; a single column goes to BLAS gemv, not gemm."""
-    if b.shape[1] == 1:
-        np.dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
-    else:
-        np.dot(a, b, out)
+def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
+    """points = shapes @ modal, by the split's half-size products when it is exact."""
+    if not split.exact:
+        _matmul(shapes, modal, points)
+        return
+    n_batch = modal.shape[1]
+    sw.modes_odd[:] = 0.0
+    sw.modes_even[:] = 0.0
+    for k in range(modal.shape[0]):
+        j = split.fold_index[k]
+        if j < 0:
+            continue
+        sg = split.fold_sign[k]
+        dst = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
+        for b in range(n_batch):
+            dst[b] += sg * modal[k, b]
+    _matmul(split.odd, sw.modes_odd, sw.half_sum)
+    _matmul(split.even, sw.modes_even, sw.half_diff)
+    n = points.shape[0]
+    for i in range(n // 2):
+        for b in range(n_batch):
+            o = sw.half_sum[i, b]
+            e = sw.half_diff[i, b]
+            points[i, b] = o + e
+            points[n - 1 - i, b] = o - e
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compiled
+    """modal = shapes_t @ points, by the split's half-size products when it is exact."""
+    if not split.exact:
+        _matmul(shapes_t, points, modal)
+        return
+    n_batch = points.shape[1]
+    n = points.shape[0]
+    for i in range(n // 2):
+        for b in range(n_batch):
+            p = points[i, b]
+            q = points[n - 1 - i, b]
+            sw.half_sum[i, b] = p + q
+            sw.half_diff[i, b] = p - q
+    _matmul(split.odd_t, sw.half_sum, sw.modes_odd)
+    _matmul(split.even_t, sw.half_diff, sw.modes_even)
+    for k in range(modal.shape[0]):
+        j = split.fold_index[k]
+        sg = split.fold_sign[k]
+        if j < 0:
+            for b in range(n_batch):
+                modal[k, b] = 0.0
+        else:
+            src = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
+            for b in range(n_batch):
+                modal[k, b] = sg * src[b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -143,8 +288,8 @@ def _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work):  # p
         for b in range(n_batch):
             work.rail[k, b] = q_rail[k, b]
             work.rail_v[k, b] = v_rail[k, b]
-    _matmul(data.pad_rail_shapes, work.rail, work.pad)
-    _matmul(data.pad_rail_shapes, work.rail_v, work.pad_v)
+    _to_points(data.pad_rail_shapes, data.rail_split, work.rail, work.pad, work.rail_split)
+    _to_points(data.pad_rail_shapes, data.rail_split, work.rail_v, work.pad_v, work.rail_split)
     for i in range(data.pad_slab.shape[0]):
         s0 = data.pad_slab[i] * nm
         k_i = data.pad_stiffness_each[i]
@@ -159,7 +304,7 @@ def _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work):  # p
             work.pad[i, b] = f
             for m in range(nm):
                 a_slab[s0 + m, b] += data.pad_slab_shapes[i, m] * f
-    _matmul(data.pad_rail_shapes_t, work.pad, work.rail)
+    _to_modes(data.pad_rail_shapes_t, data.rail_split, work.pad, work.rail, work.rail_split)
     for k in range(n_rail):
         for b in range(n_batch):
             a_rail[k, b] -= work.rail[k, b]
@@ -175,8 +320,10 @@ def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):
         for b in range(n_batch):
             work.support[k, b] = q_sup[k, b]
             work.support_v[k, b] = v_sup[k, b]
-    _matmul(data.support_shapes, work.support, work.ca)
-    _matmul(data.support_shapes, work.support_v, work.ca_v)
+    _to_points(data.support_shapes, data.support_split, work.support, work.ca, work.support_split)
+    _to_points(
+        data.support_shapes, data.support_split, work.support_v, work.ca_v, work.support_split
+    )
     for c in range(data.ca_slab.shape[0]):
         s0 = data.ca_slab[c] * nm
         k_c = data.ca_stiffness_each[c]
@@ -191,7 +338,7 @@ def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):
             work.ca[c, b] = f
             for m in range(nm):
                 a_slab[s0 + m, b] -= f * data.ca_slab_shapes[c, m]
-    _matmul(data.support_shapes_t, work.ca, work.support)
+    _to_modes(data.support_shapes_t, data.support_split, work.ca, work.support, work.support_split)
     for k in range(n_support):
         for b in range(n_batch):
             a_sup[k, b] += work.support[k, b]
@@ -303,7 +450,7 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
     if not data.uniform_pads:
         _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work)
     else:
-        _matmul(data.pad_rail_shapes, work_rail, work_pad)
+        _to_points(data.pad_rail_shapes, data.rail_split, work_rail, work_pad, work.rail_split)
         # The slab side of each pad; short loops over the slab modes go innermost for a single
         # member, the batch innermost otherwise (contiguous either way).
         if n_batch == 1:
@@ -329,7 +476,7 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                     acc = a_slab[s0 + m]
                     for b in range(n_batch):
                         acc[b] += phi * row[b]
-        _matmul(data.pad_rail_shapes_t, work_pad, work_rail)
+        _to_modes(data.pad_rail_shapes_t, data.rail_split, work_pad, work_rail, work.rail_split)
         for k in range(n_rail):
             for b in range(n_batch):
                 a_rail[k, b] -= work_rail[k, b]
@@ -338,7 +485,7 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
     if not data.uniform_ca:
         _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work)
         return
-    _matmul(data.support_shapes, work_support, work_ca)
+    _to_points(data.support_shapes, data.support_split, work_support, work_ca, work.support_split)
     if n_batch == 1:
         for c in range(n_ca):
             s0 = ca_slab[c] * n_slab_modes
@@ -368,7 +515,7 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                 acc = a_slab[s0 + m]
                 for b in range(n_batch):
                     acc[b] -= phi * row[b]
-    _matmul(data.support_shapes_t, work_ca, work_support)
+    _to_modes(data.support_shapes_t, data.support_split, work_ca, work_support, work.support_split)
     for k in range(n_support):
         for b in range(n_batch):
             a_sup[k, b] += work_support[k, b]

@@ -540,6 +540,7 @@ class CoupledModel:
     def _kernel_data(self) -> KernelData:
         """The compiled kernel's view of the model (the one place it is assembled)."""
         uniform_pads, uniform_ca = self.uniform_pads, self.uniform_ca
+        L = self.geometry.length
         return KernelData(
             wheel_x=self.wheel_x,
             irregularity=self.wheel_irregularity,
@@ -573,6 +574,8 @@ class CoupledModel:
             support_shapes=self.ca_support_shapes,
             support_shapes_t=self.support_shapes_t,
             hertz_g=float(self.hertz_g),
+            rail_split=integration.sine_split(self.pad_rail_shapes, self.pad_x, L),
+            support_split=integration.sine_split(self.ca_support_shapes, self.ca_x, L),
         )
 
     # ----------------------------------------------------------------------------- modes
