@@ -96,16 +96,22 @@ def _damped_step(
 
 
 def levenberg_marquardt(
-    problem: PassFit, x: np.ndarray, free: np.ndarray, label: str
+    problem: PassFit,
+    x: np.ndarray,
+    free: np.ndarray,
+    label: str,
+    at_x: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Bounded Levenberg-Marquardt over the free units; the others stay as they are.
 
-    Returns the degrees, the residuals, the Jacobian and the objective at the end.
+    ``at_x``: the residuals and Jacobian already evaluated at ``x`` (the same pass would give
+    the same figures), else they are simulated. Returns the degrees, the residuals, the
+    Jacobian and the objective at the end.
     """
     opt = problem.w.options
     lam = opt.refine_initial_damping
     rejected = 0
-    r, jac = problem.evaluate(x)
+    r, jac = problem.evaluate(x) if at_x is None else at_x
     f = float(r @ r)
     problem.history.append(f)
     for it in range(opt.refine_iterations):
@@ -173,12 +179,15 @@ def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRec
     x, r, jac, f = levenberg_marquardt(problem, x, free, "fit")
     # The prior for healthy mortar: test, refit, until nothing changes.
     for round_ in range(opt.healthy_prior_rounds):
+        before = x.copy()
         if not healthy_prior_round(x, free, r, jac, f, opt.healthy_prior_chi2):
             break
         w.progress(
             f"refined: prior round {round_ + 1}: {np.count_nonzero(~free)} units held healthy"
         )
-        x, r, jac, f = levenberg_marquardt(problem, x, free, f"prior round {round_ + 1}")
+        # Units only released (none set to 0): x is unchanged and so are r and the Jacobian.
+        at_x = (r, jac) if np.array_equal(x, before) else None
+        x, r, jac, f = levenberg_marquardt(problem, x, free, f"prior round {round_ + 1}", at_x)
     record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(problem.history), x.copy())
     w.progress(f"refined: objective {f:.4e} after {len(problem.history) - 1} iterations")
     return x, [record]
