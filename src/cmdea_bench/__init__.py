@@ -25,12 +25,20 @@ from cmdea.vehicle import FIRST_WHEELSET_DOF
 
 # Every target and reference figure of the report, with its unit and where it comes from.
 TARGETS: dict[str, dict] = {
-    "full_pass": {"value": 0.15, "unit": "s", "source": "project target, one core"},
-    "batch_per_vector": {"value": 0.1, "unit": "s", "source": "project target, one core"},
+    "full_pass": {"value": 0.12, "unit": "s", "source": "project target, one core"},
+    "batch_per_vector": {"value": 0.04, "unit": "s", "source": "project target, one core"},
     "memory": {"value": 500.0, "unit": "MB", "source": "project target"},
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
-    "improved": {"value": 60.0, "unit": "s", "source": "project target, one core"},
-    "regular": {"value": 300.0, "unit": "s", "source": "project target, one core"},
+    "improved": {"value": 12.0, "unit": "s", "source": "project target, one core"},
+    "refined": {
+        "value": 20.0, "unit": "s", "source": "project target, one core, from a saved improved"
+    },
+    "regular": {"value": 45.0, "unit": "s", "source": "project target, one core, paper budget"},
+    "robust": {"value": 120.0, "unit": "s", "source": "project target, one core"},
+    "study": {
+        "value": 600.0, "unit": "s",
+        "source": "project target: snakemake --cores 2, wall time (not timed by cmdea bench)",
+    },
     "paper_improved": {
         "value": 15 * 3600.0, "unit": "s", "source": "paper Table 4, MATLAB on a 4 GHz processor"
     },
@@ -43,12 +51,25 @@ def _target(name: str) -> float:
 
 
 def _best_of(fn: Callable[[], object], repeat: int) -> float:
-    best = np.inf
+    return _best_of_both(fn, repeat)[0]
+
+
+def _best_of_both(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """(best wall time, best process CPU time) of ``repeat`` calls. On a shared machine the
+    CPU time is the figure that compares with a one-core target: the wall time also counts
+    the waits for a core."""
+    wall = cpu = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        cpu = min(cpu, time.process_time() - c0)
+        wall = min(wall, time.perf_counter() - t0)
+    return wall, cpu
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _model(overrides: dict | None = None, speed: float = 300.0, seed: int = 0):
@@ -129,54 +150,53 @@ def _rk45_comparison(model, duration_s: float, progress) -> dict:
     return result
 
 
-def _estimation_run(method: str, damage: str, progress) -> dict:
-    """Simulate the case ``damage`` and time `cmdea estimate` in a fresh process."""
+def _cli(*args: str) -> None:
+    subprocess.run(
+        [sys.executable, "-m", "cmdea.cli", *args],
+        check=True,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
+    )
+
+
+def _estimate(measured: str, method: str, out: str, *extra: str) -> dict:
+    """Time `cmdea estimate` in a fresh process (compilation cache warm)."""
+    t0, c0 = time.perf_counter(), _children_cpu()
+    _cli("estimate", measured, "--method", method, "--seed", "0", "--quiet", "-o", out, *extra)
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
+    import h5py
+
+    with h5py.File(out, "r") as fh:
+        return {
+            "wall_time_s_process": wall,
+            "cpu_time_s_process": cpu,
+            "wall_time_s_estimation": float(fh.attrs["wall_time_s"]),
+            "E": float(fh.attrs["E"]),
+            "n_forward_evaluations": int(fh.attrs["n_forward_evaluations"]),
+        }
+
+
+def _estimation_reports(damage: str, progress) -> dict:
+    """improved, refined from the saved improved estimate, regular (and robust when the
+    package has it) on the case ``damage``, each against its target."""
+    from cmdea.estimation import METHODS
+
+    runs = [("improved", ()), ("refined", ("--start", "improved.h5")), ("regular", ())]
+    if "robust" in METHODS:
+        runs.append(("robust", ()))
+    reports = {}
     with tempfile.TemporaryDirectory() as tmp:
         measured = os.path.join(tmp, "measured.h5")
-        out = os.path.join(tmp, "estimate.h5")
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "cmdea.cli",
-                "simulate",
-                "--damage",
-                damage,
-                "-o",
-                measured,
-            ],
-            check=True,
-        )
-        progress(f"bench: cmdea estimate --method {method} ({damage}, seed 0)")
-        t0 = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "cmdea.cli",
-                "estimate",
-                measured,
-                "--method",
-                method,
-                "--seed",
-                "0",
-                "--quiet",
-                "-o",
-                out,
-            ],
-            check=True,
-            env={**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"},
-        )
-        wall = time.perf_counter() - t0
-        import h5py
-
-        with h5py.File(out, "r") as fh:
-            return {
-                "wall_time_s_process": wall,
-                "wall_time_s_estimation": float(fh.attrs["wall_time_s"]),
-                "E": float(fh.attrs["E"]),
-                "n_forward_evaluations": int(fh.attrs["n_forward_evaluations"]),
-            }
+        _cli("simulate", "--damage", damage, "-o", measured)
+        for method, extra in runs:
+            progress(f"bench: cmdea estimate --method {method} {' '.join(extra)} ({damage})")
+            extra = tuple(os.path.join(tmp, e) if e.endswith(".h5") else e for e in extra)
+            run = _estimate(measured, method, os.path.join(tmp, f"{method}.h5"), *extra)
+            run["target_s"] = _target(method)
+            if f"paper_{method}" in TARGETS:
+                run["paper_time_s"] = _target(f"paper_{method}")
+                run["speedup_vs_paper"] = run["paper_time_s"] / run["cpu_time_s_process"]
+            reports[method] = run
+    return reports
 
 
 def _forward_report(model, progress) -> dict:
@@ -186,14 +206,14 @@ def _forward_report(model, progress) -> dict:
     model.simulate(damage)
     first = time.perf_counter() - t0
     progress(f"bench: full pass, {model.n_rail} rail modes, {model.n_steps} steps")
-    single = _best_of(lambda: model.simulate(damage), 3)
+    single, single_cpu = _best_of_both(lambda: model.simulate(damage), 3)
     static = _best_of(lambda: model.static_state(damage), 3)
     # A population, as the estimators simulate it: ten damage vectors from one state.
     rng = np.random.default_rng(0)
     batch = np.where(rng.random((10, model.geometry.n_units)) < 0.1,
                      rng.random((10, model.geometry.n_units)), 0.0)
     start = model.static_state(damage).select([0] * 10)
-    batch_t = _best_of(lambda: model.simulate(batch, start), 2)
+    batch_t, batch_cpu = _best_of_both(lambda: model.simulate(batch, start), 2)
     tracemalloc.start()
     model.simulate(damage)
     _, peak = tracemalloc.get_traced_memory()
@@ -207,16 +227,21 @@ def _forward_report(model, progress) -> dict:
         "stability_ratio": model.stability_ratio,
         "first_call_s_including_compile_or_cache_load": first,
         "full_pass_s": single,
+        "full_pass_cpu_s": single_cpu,
         "static_equilibrium_s": static,
         "full_pass_target_s": _target("full_pass"),
         "batch_of_10_s_per_vector": batch_t / 10,
+        "batch_of_10_cpu_s_per_vector": batch_cpu / 10,
         "batch_note": "ten damage vectors integrated over the full pass from one state",
         "batch_target_s_per_vector": _target("batch_per_vector"),
         "full_pass_allocated_peak_mb": peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "memory_target_mb": _target("memory"),
     }
-    progress(f"bench: full pass {single:.3f} s, batch {batch_t / 10:.3f} s per vector")
+    progress(
+        f"bench: full pass {single:.3f} s ({single_cpu:.3f} s CPU), batch "
+        f"{batch_t / 10:.3f} s per vector ({batch_cpu / 10:.3f} s CPU)"
+    )
     return forward
 
 
@@ -245,20 +270,48 @@ def run_bench(
     report["rk45"] = _rk45_comparison(model, 0.005 if quick else 0.02, progress)
     report["rk45"]["target_speedup"] = _target("speedup_vs_rk45")
     if damage is not None and not quick:
-        report["estimation"] = {
-            method: _estimation_report(method, damage, progress)
-            for method in ("improved", "regular")
-        }
+        report["estimation"] = _estimation_reports(damage, progress)
     elif not quick:
         report["estimation_note"] = "no damage case given: estimation not timed"
+    report["figures"] = _figures(report)
     report["targets"] = TARGETS
     return report
 
 
-def _estimation_report(method: str, damage: str, progress) -> dict:
-    run = _estimation_run(method, damage, progress)
-    paper = _target(f"paper_{method}")
-    run["target_s"] = _target(method)
-    run["paper_time_s"] = paper
-    run["speedup_vs_paper"] = paper / run["wall_time_s_process"]
-    return run
+def _figures(report: dict) -> list[dict]:
+    """Every timed target as one row: the measured figure (process CPU time: the one-core
+    figure also on a shared machine; the wall time beside it), its unit, the target, met."""
+    fwd, est = report["forward"], report.get("estimation", {})
+    rows = [
+        ("one full pass, one core", fwd["full_pass_cpu_s"], fwd["full_pass_s"], "full_pass"),
+        ("population of 10, per vector", fwd["batch_of_10_cpu_s_per_vector"],
+         fwd["batch_of_10_s_per_vector"], "batch_per_vector"),
+        ("process peak RSS", fwd["process_peak_rss_mb"], None, "memory"),
+    ]
+    labels = {
+        "improved": "estimate --method improved",
+        "refined": "estimate --method refined, from a saved improved estimate",
+        "regular": "estimate --method regular, the paper's budget",
+        "robust": "estimate --method robust",
+    }
+    rows += [
+        (labels[m], run["cpu_time_s_process"], run["wall_time_s_process"], m)
+        for m, run in est.items()
+    ]
+    figures = [
+        {
+            "figure": label,
+            "value": float(value),
+            "unit": TARGETS[name]["unit"],
+            "target": _target(name),
+            "met": bool(value <= _target(name)),
+            **({} if wall is None else {"wall_time": float(wall)}),
+        }
+        for label, value, wall, name in rows
+    ]
+    speedup = report["rk45"].get("speedup_vs_rk45")
+    if speedup is not None:
+        figures.append({"figure": "Zhai vs RK45 speed-up", "value": float(speedup), "unit": "-",
+                        "target": _target("speedup_vs_rk45"),
+                        "met": bool(speedup >= _target("speedup_vs_rk45"))})
+    return figures
