@@ -239,13 +239,6 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
         dst = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
         for b in range(n_batch):
             dst[b] += sg * modal[k, b]
-    _points_from_base(split, sw, points)
-
-
-@njit(cache=True, fastmath=True, nogil=True)
-def _points_from_base(split, sw, points):  # pragma: no cover - compiled
-    """points from the base-mode amplitudes already folded into sw.modes_odd / modes_even."""
-    n_batch = points.shape[1]
     _matmul(split.odd, sw.modes_odd, sw.half_sum)
     _matmul(split.even, sw.modes_even, sw.half_diff)
     n = points.shape[0]
@@ -283,34 +276,6 @@ def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compile
             src = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
             for b in range(n_batch):
                 modal[k, b] = sg * src[b]
-
-
-@njit(cache=True, fastmath=True, nogil=True)
-def _add_to_modes(shapes_t, split, points, target, scale, scratch, sw):  # pragma: no cover
-    """target += scale * shapes_t @ points (``scratch``, modes x batch, for the dense path)."""
-    n_batch = points.shape[1]
-    if not split.exact:
-        _matmul(shapes_t, points, scratch)
-        for k in range(target.shape[0]):
-            for b in range(n_batch):
-                target[k, b] += scale * scratch[k, b]
-        return
-    n = points.shape[0]
-    for i in range(n // 2):
-        for b in range(n_batch):
-            p = points[i, b]
-            q = points[n - 1 - i, b]
-            sw.half_sum[i, b] = p + q
-            sw.half_diff[i, b] = p - q
-    _matmul(split.odd_t, sw.half_sum, sw.modes_odd)
-    _matmul(split.even_t, sw.half_diff, sw.modes_even)
-    for k in range(target.shape[0]):
-        j = split.fold_index[k]
-        if j >= 0:
-            sg = scale * split.fold_sign[k]
-            src = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
-            for b in range(n_batch):
-                target[k, b] += sg * src[b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -458,70 +423,34 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                 f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
 
-    # Free modal terms, and the wheel loads on the rail. With uniform pads and the split
-    # coupling, k q + c v is folded onto the base modes in the same pass.
-    rail_split = data.rail_split
-    sw_rail = work.rail_split
-    fold_rail = data.uniform_pads and rail_split.exact
-    if fold_rail:
-        sw_rail.modes_odd[:] = 0.0
-        sw_rail.modes_even[:] = 0.0
+    # Free modal terms, and the wheel loads on the rail.
     for k in range(n_rail):
         w2 = data.rail_omega2[k]
-        jf, sg, dst = -1, 0.0, work_rail[k]
-        if fold_rail:
-            jf = rail_split.fold_index[k]
-            sg = rail_split.fold_sign[k]
-            if jf >= 0:
-                dst = sw_rail.modes_odd[jf // 2] if jf % 2 == 0 else sw_rail.modes_even[jf // 2]
         for b in range(n_batch):
             f = -w2 * q_rail[k, b]
             for j in range(N_WHEELS):
                 f += contact[j, b] * sin_table[j, k]
             a_rail[k, b] = f
-            g = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
-            if not fold_rail:
-                work_rail[k, b] = g
-            elif jf >= 0:
-                dst[b] += sg * g
+            work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
     for q in range(n_slabs_modes):
         w2 = data.slab_omega2[q % n_slab_modes]
         for b in range(n_batch):
             a_slab[q, b] = -w2 * q_slab[q, b]
             slab_pad[q, b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
             slab_ca[q, b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
-    support_split = data.support_split
-    sw_sup = work.support_split
-    fold_sup = data.uniform_ca and support_split.exact
-    if fold_sup:
-        sw_sup.modes_odd[:] = 0.0
-        sw_sup.modes_even[:] = 0.0
     for k in range(n_support):
         w2 = data.support_omega2[k]
         dk = data.support_damping[k]
-        jf, sg, dst = -1, 0.0, work_support[k]
-        if fold_sup:
-            jf = support_split.fold_index[k]
-            sg = support_split.fold_sign[k]
-            if jf >= 0:
-                dst = sw_sup.modes_odd[jf // 2] if jf % 2 == 0 else sw_sup.modes_even[jf // 2]
         for b in range(n_batch):
             a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
-            g = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
-            if not fold_sup:
-                work_support[k, b] = g
-            elif jf >= 0:
-                dst[b] += sg * g
+            work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
 
     # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab). Uniform pads
     # form k q + c v in modal space (one product); pads of their own need the general path.
     if not data.uniform_pads:
         _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work)
     else:
-        if fold_rail:
-            _points_from_base(rail_split, sw_rail, work_pad)
-        else:
-            _matmul(data.pad_rail_shapes, work_rail, work_pad)
+        _to_points(data.pad_rail_shapes, data.rail_split, work_rail, work_pad, work.rail_split)
         # The slab side of each pad; short loops over the slab modes go innermost for a single
         # member, the batch innermost otherwise (contiguous either way).
         if n_batch == 1:
@@ -547,18 +476,16 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                     acc = a_slab[s0 + m]
                     for b in range(n_batch):
                         acc[b] += phi * row[b]
-        _add_to_modes(
-            data.pad_rail_shapes_t, rail_split, work_pad, a_rail, -1.0, work_rail, sw_rail
-        )
+        _to_modes(data.pad_rail_shapes_t, data.rail_split, work_pad, work_rail, work.rail_split)
+        for k in range(n_rail):
+            for b in range(n_batch):
+                a_rail[k, b] -= work_rail[k, b]
 
     # CA mortar: compression force (1 - d) [k (w_slab - w_support) + c (...)] per point.
     if not data.uniform_ca:
         _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work)
         return
-    if fold_sup:
-        _points_from_base(support_split, sw_sup, work_ca)
-    else:
-        _matmul(data.support_shapes, work_support, work_ca)
+    _to_points(data.support_shapes, data.support_split, work_support, work_ca, work.support_split)
     if n_batch == 1:
         for c in range(n_ca):
             s0 = ca_slab[c] * n_slab_modes
@@ -588,7 +515,10 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                 acc = a_slab[s0 + m]
                 for b in range(n_batch):
                     acc[b] -= phi * row[b]
-    _add_to_modes(data.support_shapes_t, support_split, work_ca, a_sup, 1.0, work_support, sw_sup)
+    _to_modes(data.support_shapes_t, data.support_split, work_ca, work_support, work.support_split)
+    for k in range(n_support):
+        for b in range(n_batch):
+            a_sup[k, b] += work_support[k, b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
