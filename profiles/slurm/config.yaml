@@ -76,6 +76,15 @@ set-resources:
     runtime: 2 * attempt
   fig5_effect_index:
     runtime: 2 * attempt
+  # The field study (snakemake ... field): its rules declare their requests in the rules, from
+  # the same figures; on a cluster they get the paper study's retries with a longer runtime.
+  field_simulate:
+    runtime: 5 * attempt
+  field_measure:
+    runtime: 5 * attempt
+  field_estimate:
+    mem_mb: 1000
+    runtime: 20 * attempt
 
 # Short jobs run together in one SLURM job instead of each waiting in the queue:
 # - signal: the rail profile of a spectrum, the passes of every scenario on it and their
@@ -91,3 +100,10 @@ groups:
   estimate_figure: report
   fig7a_convergence: report
   summary: report
+  # the field study: each truth pass with its campaign record, and its tables and figures
+  field_truth: field_signal
+  field_simulate: field_signal
+  field_measure: field_signal
+  field_metrics: field_report
+  field_summary: field_report
+  field_figures: field_report
