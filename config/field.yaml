@@ -18,7 +18,8 @@
 #   mismatch:  where the scenario sits on a mismatch axis of the figure (parameter, change).
 #
 # Realisation r draws, each from its own seed: the damage pattern (10 r + 3), the rail
-# profile (10 r), the track scatter (10 r + 1), the measurement chain (10 r + 2) and the GA (r).
+# profile (10 r), the track scatter (10 r + 1), the measurement chain (10 r + 2), the reference
+# pass's measurement chain (10 r + 4) and the GA (r).
 
 field:
   realisations: 2
@@ -27,7 +28,14 @@ field:
   spectrum: china
   # null: the workflow's model_config (config/model.yaml, the nominal model)
   estimator_model: null
-  methods: [improved, refined]
+  # robust_ref: robust given the reference pass below (field.reference); refined and robust
+  # start from the improved estimate of the same realisation.
+  methods: [improved, refined, robust, robust_ref]
+  # The reference pass: the same train over the same truth track (its scatter, its rail
+  # profile, its lead-in) at an earlier date when every unit was healthy, at another speed,
+  # through the scenario's measurement chain with its own noise and recording-car draws.
+  reference:
+    speed_kmh: 250
   # The scenarios to run, by name (null: every scenario below).
   select: null
   # Options of cmdea measure every scenario starts from: the paper's 1 % white noise.
@@ -47,11 +55,11 @@ field:
     # the scenario at 0 on every mismatch axis
     reference: ideal
     pod: [ideal, pads_p10, mortar_m10, primary_p10, profile03, field]
-    estimate: {scenario: field, method: refined}
+    estimate: {scenario: field, method: robust_ref}
   scenarios:
     ideal:
       description: "the paper's ideal: truth = belief, static start, exact profile, 1 % noise"
-      methods: [improved, refined, regular]
+      methods: [improved, refined, regular, robust, robust_ref]
     pads_m20:
       description: "rail pads 20 % softer (warm, aged)"
       truth: {rail_pad: {stiffness: {factor: 0.80}}}

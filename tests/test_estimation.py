@@ -192,5 +192,5 @@ def test_library_messages_name_the_data_not_a_flag(rough_model, options):
         estimator.run("refined", rng, start=np.zeros(3))
     with pytest.raises(ValueError, match="^start: needs 10 degrees in"):
         estimator.run("refined", rng, start=np.full(10, 1.5))
-    with pytest.raises(ValueError, match="^start: only the refined method"):
+    with pytest.raises(ValueError, match="^start: only the refined and robust methods"):
         estimator.run("improved", rng, start=np.zeros(10))

@@ -186,3 +186,17 @@ def test_references_only_for_the_robust_method(rough_model):
     with pytest.raises(ValueError, match="^references: only the robust method"):
         estimator.run("refined", np.random.default_rng(0), start=np.zeros(10),
                       references=[(rough_model, np.zeros(rough_model.n_samples), None)])
+
+
+def test_robust_takes_the_improved_estimate_it_is_given(mismatch, rough_model):
+    """Given a start (the workflow passes the saved improved estimate), robust runs no GA of its
+    own and fits from that start: here a start of zeros gives the fit of robust without the
+    improved stage, bit for bit."""
+    n = mismatch["true"].size
+    options = EstimationOptions(calibrate=PADS_BODY, robust_start_improved=True)
+    result = Estimator(rough_model, mismatch["signals"][1], None, options).run(
+        "robust", np.random.default_rng(0), start=np.zeros(n))
+    assert np.array_equal(result.improved_damage, np.zeros(n))
+    assert result.n_forward_evaluations == mismatch["fits"][1].passes  # no GA simulations
+    assert np.array_equal(result.damage, mismatch["fits"][1].degrees)
+    assert np.array_equal(result.robust.values, mismatch["fits"][1].values)

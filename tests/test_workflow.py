@@ -111,6 +111,8 @@ def test_schema_names_are_the_package_names():
     schema = _load(SCHEMA)
     defs = schema["$defs"]
     assert sorted(defs["method"]["enum"]) == sorted(METHODS)
+    # the field study's methods: the estimators and robust given a reference pass
+    assert sorted(defs["field_method"]["enum"]) == sorted([*METHODS, "robust_ref"])
     assert sorted(defs["paper_E"]["properties"]) == sorted(METHODS)
     assert sorted(defs["scenario"]["properties"]["spectrum"]["enum"]) == sorted(SPECTRA)
 
@@ -620,6 +622,21 @@ def test_field_dry_run_on_the_ci_variant():
     assert "--generations 30" in output and "--lead-in-m 65" in output
     assert "--noise-level 0.05 --lowpass-hz 2000" in output
     assert "results/ci/estimate/" not in output  # the paper's study is not part of it
+    # robust and robust_ref start from the saved improved estimate; robust_ref gets the
+    # reference pass: the same truth file, healthy (no --damage), at field.reference.speed_kmh,
+    # with the same profile seed and lead-in, measured with its own seed
+    for method in ("robust", "robust_ref"):
+        line = next(x for x in output.splitlines()
+                    if f"-o results/ci/field/estimate/field/{method}_r1.h5" in x)
+        assert "--method robust" in line
+        assert "--start results/ci/field/estimate/field/improved_r1.h5" in line
+        assert ("--reference results/ci/field/reference/field_r1.h5" in line) == (
+            method == "robust_ref")
+    reference = next(x for x in output.splitlines()
+                     if "-o results/ci/field/reference_simulate/field_r1.h5" in x)
+    assert "--config results/ci/field/truth/field_r1.yaml --speed 250" in reference
+    assert "--seed 10 --lead-in-m 65" in reference and "--damage" not in reference
+    assert "--seed 14 -o results/ci/field/reference/field_r1.h5" in output
 
 
 def test_field_dry_run_refuses_an_unknown_selected_scenario():

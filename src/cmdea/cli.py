@@ -436,7 +436,7 @@ def _write_estimate(args, config: dict, measured: dict, truth, result, scores: d
 def cmd_estimate(args) -> None:
     from cmdea import metrics
     from cmdea.config import estimation_options, load_config, refuse_variability
-    from cmdea.estimation import METHODS, Estimator
+    from cmdea.estimation import METHODS, STARTS_FROM_IMPROVED, Estimator
     from cmdea.hdf5io import read_truth
 
     _check_out(args.output)
@@ -444,8 +444,8 @@ def cmd_estimate(args) -> None:
         raise UsageError(f"--method: {args.method!r} is not one of {', '.join(METHODS)}")
     if not (np.isfinite(args.threshold) and 0 <= args.threshold < 1):
         raise UsageError(f"--threshold: {args.threshold} must be in [0, 1)")
-    if args.start and args.method != "refined":
-        raise UsageError("--start: only the refined method starts from an estimate")
+    if args.start and args.method not in STARTS_FROM_IMPROVED:
+        raise UsageError("--start: only the refined and robust methods start from an estimate")
     if args.reference and args.method != "robust":
         raise UsageError("--reference: only the robust method takes reference passes")
     config = load_config(args.config)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from snakemake.exceptions import WorkflowError
 
-from cmdea.estimation import METHODS
+from cmdea.estimation import METHODS, STARTS_FROM_IMPROVED
 from cmdea.irregularity import SPECTRA
 
 RESULTS = config["results"].rstrip("/")

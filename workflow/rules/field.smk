@@ -104,33 +104,87 @@ rule field_measure:
         "cmdea measure {input} {params.options} --seed {params.seed} -o {output} > {log} 2>&1"
 
 
+rule field_reference_simulate:
+    """The reference pass: the same truth track (its scatter and rail profile) at an earlier
+    date, healthy, at field.reference.speed_kmh, from the same lead-in."""
+    input:
+        truth=field_file("truth", "{fscenario}", "{realisation}", "yaml"),
+        defaults=DEFAULT_MODEL,
+    output:
+        field_file("reference_simulate", "{fscenario}", "{realisation}"),
+    log:
+        f"{FIELD_DIR}/logs/reference_simulate/{{fscenario}}_r{{realisation}}.log",
+    benchmark:
+        f"{FIELD_DIR}/benchmarks/reference_simulate/{{fscenario}}_r{{realisation}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["simulate"]["mem_mb"],
+        runtime=RESOURCES["simulate"]["runtime"],
+    params:
+        speed=FIELD["reference"]["speed_kmh"],
+        spectrum=FIELD["spectrum"],
+        seed=lambda w: field_seed(w.realisation, "profile"),
+        lead_in=lambda w: FIELD_SCENARIOS[w.fscenario].get("lead_in_m", 0),
+    shell:
+        "cmdea simulate --config {input.truth} --speed {params.speed}"
+        " --spectrum {params.spectrum} --seed {params.seed} --lead-in-m {params.lead_in}"
+        " -o {output} > {log} 2>&1"
+
+
+rule field_reference_measure:
+    """The campaign's record of the reference pass: the scenario's measurement chain, its own
+    noise and recording-car draws."""
+    input:
+        field_file("reference_simulate", "{fscenario}", "{realisation}"),
+    output:
+        field_file("reference", "{fscenario}", "{realisation}"),
+    log:
+        f"{FIELD_DIR}/logs/reference/{{fscenario}}_r{{realisation}}.log",
+    benchmark:
+        f"{FIELD_DIR}/benchmarks/reference/{{fscenario}}_r{{realisation}}.tsv"
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["noise"]["mem_mb"],
+        runtime=RESOURCES["noise"]["runtime"],
+    params:
+        options=_measure_options,
+        seed=lambda w: field_seed(w.realisation, "reference"),
+    shell:
+        "cmdea measure {input} {params.options} --seed {params.seed} -o {output} > {log} 2>&1"
+
+
 rule field_estimate:
-    """An estimator with its (nominal) model on the campaign's record; the refined one starts
-    from the improved estimate of the same realisation."""
+    """An estimator with its (nominal) model on the campaign's record; refined and robust start
+    from the improved estimate of the same realisation, robust_ref is robust given the
+    scenario's reference pass."""
     input:
         unpack(_field_estimate_inputs),
     output:
-        f"{FIELD_DIR}/estimate/{{fscenario}}/{{method}}_r{{realisation}}.h5",
+        f"{FIELD_DIR}/estimate/{{fscenario}}/{{fmethod}}_r{{realisation}}.h5",
     log:
-        f"{FIELD_DIR}/logs/estimate/{{fscenario}}/{{method}}_r{{realisation}}.log",
+        f"{FIELD_DIR}/logs/estimate/{{fscenario}}/{{fmethod}}_r{{realisation}}.log",
     benchmark:
-        f"{FIELD_DIR}/benchmarks/estimate/{{fscenario}}/{{method}}_r{{realisation}}.tsv"
+        f"{FIELD_DIR}/benchmarks/estimate/{{fscenario}}/{{fmethod}}_r{{realisation}}.tsv"
     threads: 1
     resources:
         mem_mb=RESOURCES["estimate"]["mem_mb"],
         runtime=RESOURCES["estimate"]["runtime"],
     params:
+        method=lambda w: FIELD_METHODS[w.fmethod],
         generations=(
             f"--generations {config['ga']['generations']}"
             if config["ga"]["generations"] is not None
             else ""
         ),
         start=lambda w, input: f"--start {input.start}" if "start" in input.keys() else "",
+        reference=lambda w, input: (
+            f"--reference {input.reference}" if "reference" in input.keys() else ""
+        ),
         threshold=config["detection_threshold"],
     shell:
-        "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
+        "cmdea estimate {input.measured} --config {input.model} --method {params.method}"
         " --seed {wildcards.realisation} {params.generations} {params.start}"
-        " --threshold {params.threshold} --quiet -o {output} > {log} 2>&1"
+        " {params.reference} --threshold {params.threshold} --quiet -o {output} > {log} 2>&1"
 
 
 rule field_metrics:
@@ -138,9 +192,9 @@ rule field_metrics:
     input:
         unpack(_field_metrics_inputs),
     output:
-        f"{FIELD_DIR}/metrics/{{fscenario}}/{{method}}.json",
+        f"{FIELD_DIR}/metrics/{{fscenario}}/{{fmethod}}.json",
     log:
-        f"{FIELD_DIR}/logs/metrics/{{fscenario}}/{{method}}.log",
+        f"{FIELD_DIR}/logs/metrics/{{fscenario}}/{{fmethod}}.log",
     params:
         threshold=config["detection_threshold"],
         unit_length=_field_unit_length(),
@@ -148,7 +202,7 @@ rule field_metrics:
             f"--starts {' '.join(input.starts)}" if "starts" in input.keys() else ""
         ),
     shell:
-        "python {input.script} --scenario {wildcards.fscenario} --method {wildcards.method}"
+        "python {input.script} --scenario {wildcards.fscenario} --method {wildcards.fmethod}"
         " --threshold {params.threshold} --unit-length-m {params.unit_length} {params.starts}"
         " -o {output} -- {input.estimates} > {log} 2>&1"
 

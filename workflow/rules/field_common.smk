@@ -11,12 +11,18 @@ FIELD_RUN = list(FIELD["select"] or FIELD_SCENARIOS)
 REALISATIONS = list(
     range(FIELD["first_realisation"], FIELD["first_realisation"] + FIELD["realisations"])
 )
+# The study's methods: each cmdea estimator, and robust given the scenario's reference pass
+# (an earlier healthy pass of the same truth track at field.reference.speed_kmh).
+FIELD_METHODS = {**{m: m for m in METHODS}, "robust_ref": "robust"}
+FIELD_METHOD_ORDER = tuple(sorted(
+    FIELD_METHODS, key=lambda m: (METHOD_ORDER.index(FIELD_METHODS[m]), m != FIELD_METHODS[m])))
 
 
 def field_seed(realisation, stream: str) -> int:
     """The seed of one random draw of a realisation: each draw its own integer, so that no two
     draws of the package (which seeds numpy Generators with the integer) share a stream."""
-    return 10 * int(realisation) + {"profile": 0, "scatter": 1, "measure": 2, "damage": 3}[stream]
+    streams = {"profile": 0, "scatter": 1, "measure": 2, "damage": 3, "reference": 4}
+    return 10 * int(realisation) + streams[stream]
 
 
 def field_estimator_model(name: str) -> str:
@@ -25,7 +31,7 @@ def field_estimator_model(name: str) -> str:
 
 def field_methods(name: str) -> list[str]:
     chosen = FIELD_SCENARIOS[name].get("methods", FIELD["methods"])
-    return [m for m in METHOD_ORDER if m in chosen]
+    return [m for m in FIELD_METHOD_ORDER if m in chosen]
 
 
 def field_measure(name: str) -> dict:
@@ -44,6 +50,11 @@ def _check_field() -> None:
             if name not in FIELD_SCENARIOS:
                 raise WorkflowError(f"{key}: {name!r} is not a field scenario "
                                     f"(field.scenarios: {', '.join(FIELD_SCENARIOS)})")
+    figure = FIELD["figures"]["estimate"]
+    if figure["method"] not in field_methods(figure["scenario"]):
+        raise WorkflowError(f"field.figures.estimate.method: {figure['method']!r} is not run in "
+                            f"scenario {figure['scenario']!r} "
+                            f"({', '.join(field_methods(figure['scenario']))})")
     for name in FIELD_SCENARIOS:
         path = field_estimator_model(name)
         if not Path(path).is_file():
@@ -75,6 +86,7 @@ def _field_unit_length() -> float:
 
 wildcard_constraints:
     fscenario=_alternatives(FIELD_SCENARIOS),
+    fmethod=_alternatives(FIELD_METHODS),
     realisation=r"\d+",
 
 
@@ -106,18 +118,27 @@ def _measure_options(wildcards) -> str:
                     .items())
 
 
+def _starts_from_improved(name: str, method: str) -> bool:
+    """Whether the study hands ``method`` the saved improved estimate of its realisation (the
+    refined and robust methods begin with it; the GA is not paid twice)."""
+    return FIELD_METHODS[method] in STARTS_FROM_IMPROVED and "improved" in field_methods(name)
+
+
 def _field_estimate_inputs(wildcards) -> dict:
-    out = {"measured": field_file("measure", wildcards.fscenario, wildcards.realisation),
-           "model": field_estimator_model(wildcards.fscenario), "defaults": DEFAULT_MODEL}
-    if wildcards.method == "refined" and "improved" in field_methods(wildcards.fscenario):
-        out["start"] = field_estimate(wildcards.fscenario, "improved", wildcards.realisation)
+    name, method, realisation = wildcards.fscenario, wildcards.fmethod, wildcards.realisation
+    out = {"measured": field_file("measure", name, realisation),
+           "model": field_estimator_model(name), "defaults": DEFAULT_MODEL}
+    if _starts_from_improved(name, method):
+        out["start"] = field_estimate(name, "improved", realisation)
+    if method == "robust_ref":
+        out["reference"] = field_file("reference", name, realisation)
     return out
 
 
 def _field_metrics_inputs(wildcards) -> dict:
-    name, method = wildcards.fscenario, wildcards.method
+    name, method = wildcards.fscenario, wildcards.fmethod
     out = {"estimates": [field_estimate(name, method, r) for r in REALISATIONS],
            **script_inputs("field_metrics.py")}
-    if method == "refined" and "improved" in field_methods(name):
+    if _starts_from_improved(name, method):
         out["starts"] = [field_estimate(name, "improved", r) for r in REALISATIONS]
     return out

@@ -27,6 +27,12 @@ $defs:
   method:
     type: string
     enum: [improved, regular, refined, robust]
+  field_method:
+    description: >-
+      A method of the field study: a cmdea estimator, or robust_ref (robust given the
+      scenario's reference pass).
+    type: string
+    enum: [improved, regular, refined, robust, robust_ref]
     description: >-
       improved: the paper's CMDEA (shifting-window GA with the healthy first seed);
       regular: one GA over all units at once (paper Table 4); refined: CMDEA followed by a
@@ -177,7 +183,7 @@ $defs:
         minLength: 1
       methods:
         type: array
-        items: {$ref: "#/$defs/method"}
+        items: {$ref: "#/$defs/field_method"}
         minItems: 1
         uniqueItems: true
       mismatch:
@@ -200,7 +206,8 @@ $defs:
       chain, realisations with random damage patterns, detection metrics.
     type: object
     additionalProperties: false
-    required: [realisations, speed_kmh, spectrum, methods, measure, damage, scenarios, figures]
+    required: [realisations, speed_kmh, spectrum, methods, reference, measure, damage, scenarios,
+               figures]
     properties:
       realisations:
         description: Realisations per scenario (seeds of damage, profile, scatter, noise, GA).
@@ -217,9 +224,17 @@ $defs:
         default: null
       methods:
         type: array
-        items: {$ref: "#/$defs/method"}
+        items: {$ref: "#/$defs/field_method"}
         minItems: 1
         uniqueItems: true
+      reference:
+        description: >-
+          The reference pass of robust_ref: the same truth track, healthy, at an earlier date.
+        type: object
+        additionalProperties: false
+        required: [speed_kmh]
+        properties:
+          speed_kmh: {type: number, exclusiveMinimum: 0, maximum: 500}
       select:
         description: The scenarios to run (null = all).
         type: [array, "null"]
@@ -263,7 +278,7 @@ $defs:
             required: [scenario, method]
             properties:
               scenario: {type: string}
-              method: {$ref: "#/$defs/method"}
+              method: {$ref: "#/$defs/field_method"}
       scenarios:
         type: object
         minProperties: 1

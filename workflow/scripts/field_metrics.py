@@ -40,6 +40,15 @@ def _coverage(est: dict[str, Any], true: np.ndarray) -> float | None:
     return interval_coverage(true, interval[..., 0], interval[..., 1])
 
 
+def detection_score(est: dict[str, Any]) -> np.ndarray:
+    """The degrees a detection is decided on: the estimate, and for an estimator that flags
+    units itself (robust: interval and degree tests) the estimate where it flagged, 0 elsewhere.
+    Compared with the threshold as every method's estimate is."""
+    estimate = np.asarray(est["damage"], dtype=float)
+    flagged = est.get("flagged")
+    return estimate if flagged is None else np.where(np.asarray(flagged, bool), estimate, 0.0)
+
+
 def realisation_metrics(path: str | Path, threshold: float, unit_length_m: float,
                         start: str | Path | None = None) -> dict[str, Any]:
     """The metrics of one estimate file; ValueError if it holds no truth."""
@@ -48,9 +57,10 @@ def realisation_metrics(path: str | Path, threshold: float, unit_length_m: float
     if est["true_damage"] is None:
         raise ValueError(f"{path}: no /estimate/true_damage to score against")
     true, estimate = np.asarray(est["true_damage"]), np.asarray(est["damage"])
-    alarms = false_alarms(true, estimate, threshold, unit_length_m)
+    score = detection_score(est)
+    alarms = false_alarms(true, score, threshold, unit_length_m)
     damaged = damaged_bias_rms(true, estimate)
-    located = localisation_errors(true, estimate, threshold)
+    located = localisation_errors(true, score, threshold)
     return {
         "file": str(path), "seed": base["seed"], "E": base["E"],
         "wall_time_s": base["wall_time_s"],
@@ -60,7 +70,7 @@ def realisation_metrics(path: str | Path, threshold: float, unit_length_m: float
         "n_damaged": damaged["count"],
         "localisation_units": [wfio.finite_or_none(v) for v in located],
         "coverage": wfio.finite_or_none(_coverage(est, true)),
-        "true": true.tolist(), "estimate": estimate.tolist(),
+        "true": true.tolist(), "estimate": estimate.tolist(), "score": score.tolist(),
     }
 
 

@@ -38,14 +38,19 @@ def runs_frame(metrics: list[dict[str, Any]]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _pooled(group: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def _pooled(group: pd.DataFrame, column: str = "estimate") -> tuple[np.ndarray, np.ndarray]:
+    """True degrees and ``column`` (estimate, or score: the degrees detection is decided on)
+    pooled over the realisations."""
+    if column not in group or group[column].isna().any():
+        column = "estimate"  # metrics written before the score was kept
     return (np.concatenate([np.asarray(t, float) for t in group["true"]]),
-            np.concatenate([np.asarray(e, float) for e in group["estimate"]]))
+            np.concatenate([np.asarray(e, float) for e in group[column]]))
 
 
 def _row(group: pd.DataFrame, quantiles: list[float]) -> dict[str, Any]:
     threshold = float(group["threshold"].iloc[0])
     true, est = _pooled(group)
+    score = _pooled(group, "score")[1]
     E = pd.to_numeric(group["E"], errors="coerce").dropna()
     count, km = int(group["false_alarms"].sum()), float(group["healthy_km"].sum())
     damaged = damaged_bias_rms(true, est)
@@ -57,8 +62,8 @@ def _row(group: pd.DataFrame, quantiles: list[float]) -> dict[str, Any]:
     row.update({
         "false_alarms": count, "healthy_km": km,
         "false_alarms_per_km": count / km if km > 0 else None,
-        "d90": wfio.finite_or_none(d90_fit(true, est, threshold)["d90"]),
-        "d90_empirical": d90_empirical(true, est, threshold),
+        "d90": wfio.finite_or_none(d90_fit(true, score, threshold)["d90"]),
+        "d90_empirical": d90_empirical(true, score, threshold),
         "bias": wfio.finite_or_none(damaged["bias"]), "rms": wfio.finite_or_none(damaged["rms"]),
         "localisation_units": float(np.median(located)) if located else None,
         "coverage": float(coverage.mean()) if len(coverage) else None,
@@ -77,8 +82,8 @@ def table(runs: pd.DataFrame, quantiles: list[float]) -> pd.DataFrame:
 def pod_table(runs: pd.DataFrame, bins: list[float]) -> pd.DataFrame:
     rows = []
     for (scenario, method), group in runs.groupby(["scenario", "method"], sort=False):
-        true, est = _pooled(group)
-        pod = pod_by_degree(true, est, bins, float(group["threshold"].iloc[0]))
+        true, score = _pooled(group, "score")
+        pod = pod_by_degree(true, score, bins, float(group["threshold"].iloc[0]))
         for i in range(len(pod["count"])):
             rows.append({"scenario": scenario, "method": method,
                          "degree_low": pod["edges"][i], "degree_high": pod["edges"][i + 1],
@@ -114,7 +119,8 @@ def to_markdown(frame: pd.DataFrame, descriptions: dict[str, str], threshold: fl
     lines += ["", f"Over {', '.join(map(str, sorted(set(frame['realisations']))))} "
               "realisation(s) per row (each its own damage pattern, rail profile, scatter, "
               "measurement and GA seed). E: median of paper Eq. 13, E_qNN its quantiles; "
-              f"false alarms: healthy units with d_hat > {threshold:g}, summed, over healthy_km "
+              f"false alarms: healthy units with d_hat > {threshold:g} (robust: and flagged by its "
+              "interval test), summed, over healthy_km "
               "km of healthy track; d90: degree found with probability 0.9 (MIL-HDBK-1823A "
               "hit/miss fit, empty when hits and misses do not overlap), d90_empirical the "
               "distribution-free one (inf: even the largest degrees are found in < 90 %); bias, "

@@ -19,11 +19,12 @@ The physics is a :class:`cmdea.model.CoupledModel`; every population is simulate
 batched call over just the samples its step needs.
 """
 
-from cmdea.estimation.estimator import METHODS, Estimator
+from cmdea.estimation.estimator import METHODS, STARTS_FROM_IMPROVED, Estimator
 from cmdea.estimation.options import EstimationOptions, EstimationResult, PhaseRecord, Progress
 
 __all__ = [
     "METHODS",
+    "STARTS_FROM_IMPROVED",
     "EstimationOptions",
     "EstimationResult",
     "Estimator",

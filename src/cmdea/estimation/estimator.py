@@ -15,6 +15,8 @@ from cmdea.estimation.windows import PassWindows
 from cmdea.model import CoupledModel
 
 METHODS = ("improved", "regular", "refined", "robust")
+# The methods that begin with the improved estimate and may be given it (``start``).
+STARTS_FROM_IMPROVED = ("refined", "robust")
 
 # A reference pass for the robust method: (model of its pass, measured signal, known damage).
 Reference = tuple[CoupledModel, np.ndarray, np.ndarray | None]
@@ -35,14 +37,16 @@ class Estimator(PassWindows):
         start: np.ndarray | None = None,
         references: list[Reference] | None = None,
     ) -> EstimationResult:
-        """Estimate with ``method``; ``refined`` may start from a given improved estimate
-        (``start``) instead of running the phased GA itself; ``robust`` takes earlier passes
-        of the same stretch (``references``) and estimates the degrees developed since."""
+        """Estimate with ``method``; ``refined`` and ``robust`` may start from a given improved
+        estimate (``start``) instead of running the phased GA themselves; ``robust`` takes
+        earlier passes of the same stretch (``references``) and estimates the degrees
+        developed since."""
         if method not in METHODS:
             raise ValueError(f"method: {method!r} is not one of {', '.join(METHODS)}")
         if start is not None:
-            if method != "refined":
-                raise ValueError("start: only the refined method starts from an estimate")
+            if method not in STARTS_FROM_IMPROVED:
+                raise ValueError("start: only the refined and robust methods start from an "
+                                 "estimate")
             start = self._checked_start(start)
         if references and method != "robust":
             raise ValueError("references: only the robust method takes reference passes")
@@ -50,7 +54,9 @@ class Estimator(PassWindows):
         self.n_evaluations = self.n_samples_simulated = 0
         improved_damage, fit = None, None
         if method == "robust":
-            if self.options.robust_start_improved:
+            if start is not None:
+                improved_damage, phases = start, []
+            elif self.options.robust_start_improved:
                 improved_damage, phases = improved(self, rng)
             else:
                 phases = []
