@@ -114,6 +114,16 @@ def estimate_figure(estimate: dict, truth: dict, threshold: float, title: str):
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
                                       gridspec_kw={"height_ratios": [2, 1]})
     top.bar(x, estimate["true_damage"], width=0.9 * L, color="0.8", label="true degree")
+    interval = estimate.get("interval_95")
+    if interval is not None:  # the robust method's 95 % intervals and its flags
+        interval = np.asarray(interval, dtype=float)
+        d = np.asarray(estimate["damage"], dtype=float)
+        top.errorbar(x, d, yerr=[d - interval[:, 0], interval[:, 1] - d], fmt="none",
+                     ecolor="C3", elinewidth=0.8, capsize=2, label="95 % interval")
+        if estimate.get("flagged") is not None:
+            flagged = np.asarray(estimate["flagged"], bool)
+            top.plot(x[flagged], d[flagged], "v", ms=7, mfc="none", color="k",
+                     label="flagged damaged")
     top.plot(x, estimate["damage"], "o", ms=4, color="C3", label="estimate")
     top.axhline(threshold, color="grey", lw=0.8, ls="--", label=f"threshold {threshold:g}")
     top.set_ylabel("disengagement degree d")
@@ -121,14 +131,18 @@ def estimate_figure(estimate: dict, truth: dict, threshold: float, title: str):
     top.legend(fontsize="small", ncol=3)
     lo, hi = x[0] - L, x[-1] + L
     for key, pos, label, style in (
-            ("ca_stiffness_factor", "unit_position_m", "CA mortar stiffness, per unit", "-"),
-            ("pad_stiffness_factor", "pad_position_m", "rail pad stiffness, per pad", "."),):
+            ("ca_stiffness_factor", "unit_position_m",
+             "CA mortar stiffness per unit / truth's mean", "-"),
+            ("pad_stiffness_factor", "pad_position_m", "rail pad stiffness per pad / truth's mean",
+             "."),):
         if key in truth:
             inside = (truth[pos] >= lo) & (truth[pos] <= hi)
             bottom.plot(truth[pos][inside], truth[key][inside], style, label=label,
                         drawstyle="steps-mid" if style == "-" else "default")
     bottom.axhline(1.0, color="grey", lw=0.8)
-    bottom.set_ylabel("truth / nominal (1)")
+    # the realised scatter: a lognormal field of mean 1 about the truth's (uniformly changed)
+    # value, not the truth over the estimator's nominal value
+    bottom.set_ylabel("scatter factor (1)")
     bottom.set_xlabel("position along the track x (m)")
     bottom.legend(fontsize="small")
     fig.tight_layout()

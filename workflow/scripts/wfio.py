@@ -36,6 +36,8 @@ METHOD_LABELS = _labels(METHODS, {
     "refined": "refined CMDEA (ours)",
     "robust": "robust CMDEA (ours: calibrated, with intervals)",
 }, "method")
+# The field study runs robust also given a reference pass (workflow/rules/field_common.smk).
+METHOD_LABELS["robust_ref"] = "robust CMDEA with a reference pass (ours)"
 SPECTRUM_LABELS = _labels(SPECTRA, {
     "china": "China ballastless spectrum",
     "german-low": "German low-disturbance spectrum",
