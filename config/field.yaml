@@ -26,6 +26,10 @@ field:
   first_realisation: 1
   speed_kmh: 300
   spectrum: china
+  # m past the last estimated unit the truth pass (and so the record) runs; the estimator's
+  # pass ends geometry.end_margin (0.65 m) past it. A campaign records past the inspected
+  # stretch; an odometer reading 0.5 % slow puts the estimator's pass end 0.5 m further on.
+  record_end_margin_m: 1.95
   # null: the workflow's model_config (config/model.yaml, the nominal model)
   estimator_model: null
   # robust_ref: robust given the reference pass below (field.reference); refined and robust

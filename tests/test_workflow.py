@@ -637,6 +637,8 @@ def test_field_dry_run_on_the_ci_variant():
     assert "--config results/ci/field/truth/field_r1.yaml --speed 250" in reference
     assert "--seed 10 --lead-in-m 65" in reference and "--damage" not in reference
     assert "--seed 14 -o results/ci/field/reference/field_r1.h5" in output
+    # the truth pass runs on past the estimator's (an odometer reading slow needs it)
+    assert "--end-margin-m 1.95" in output
 
 
 def test_field_dry_run_refuses_an_unknown_selected_scenario():

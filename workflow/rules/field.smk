@@ -49,9 +49,11 @@ rule field_truth:
     params:
         truth=lambda w: shlex.quote(json.dumps(FIELD_SCENARIOS[w.fscenario].get("truth", {}))),
         seed=lambda w: field_seed(w.realisation, "scatter"),
+        end_margin=FIELD["record_end_margin_m"],
     shell:
         "python {input.script} --model {input.model} --truth {params.truth}"
-        " --scatter-seed {params.seed} --scenario {wildcards.fscenario} -o {output} > {log} 2>&1"
+        " --scatter-seed {params.seed} --scenario {wildcards.fscenario}"
+        " --end-margin-m {params.end_margin} -o {output} > {log} 2>&1"
 
 
 rule field_simulate:

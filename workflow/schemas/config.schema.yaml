@@ -215,6 +215,11 @@ $defs:
         minimum: 1
       first_realisation: {type: integer, minimum: 0, default: 1}
       speed_kmh: {type: number, exclusiveMinimum: 0, maximum: 500}
+      record_end_margin_m:
+        description: m past the last estimated unit the truth pass and its record run.
+        type: number
+        minimum: 0
+        default: 1.95
       spectrum:
         type: string
         enum: [china, german-low, german-high, none]

@@ -3,11 +3,15 @@
 The estimator's model file (with config/model.yaml's defaults), the scenario's ``truth:``
 entries laid over it ({value: ...} or a bare number as in a model file, or {factor: f}, f
 times the estimator model's value), and the scenario's track scatter with the realisation's
-seed. The whole model is written, each changed entry's source saying what changed it, so that
-the file alone tells what the truth was.
+seed. The truth pass runs on past the estimator's pass (``--end-margin-m``, the truth's
+geometry.end_margin): a campaign records past the inspected stretch, and an estimator whose
+odometer reads slow needs the record to reach beyond the positions it believes. The whole
+model is written, each changed entry's source saying what changed it, so that the file alone
+tells what the truth was.
 
     python field_truth.py --model config/model.yaml --scenario pads_p10 \
-        --truth '{"rail_pad": {"stiffness": {"factor": 1.1}}}' --scatter-seed 11 -o truth.yaml
+        --truth '{"rail_pad": {"stiffness": {"factor": 1.1}}}' --scatter-seed 11 \
+        --end-margin-m 1.95 -o truth.yaml
 """
 
 from __future__ import annotations
@@ -48,10 +52,17 @@ def truth_overrides(model: dict, truth: dict, scenario: str) -> dict:
     return out
 
 
-def truth_config(model_path: str, truth: dict, scenario: str, scatter_seed: int) -> dict:
-    """The full truth model (a mapping for a model file)."""
+def truth_config(model_path: str, truth: dict, scenario: str, scatter_seed: int,
+                 end_margin_m: float | None = None) -> dict:
+    """The full truth model (a mapping for a model file); ``end_margin_m`` (m past the last
+    estimated unit) replaces the model's end margin unless the scenario's truth sets it."""
     model = load_config(model_path)
     overrides = truth_overrides(model, truth, scenario)
+    if end_margin_m is not None and "end_margin" not in overrides.get("geometry", {}):
+        overrides.setdefault("geometry", {})["end_margin"] = {
+            "value": float(end_margin_m), "unit": "m",
+            "source": "field study: the record runs on past the estimator's pass "
+                      "(field.record_end_margin_m)"}
     if truth.get(VARIABILITY):
         overrides[VARIABILITY] = {"seed": scatter_seed, **truth[VARIABILITY]}
     config = load_config(model_path, overrides)
@@ -69,11 +80,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--truth", required=True, help="the scenario's truth entries (JSON)")
     parser.add_argument("--scatter-seed", type=int, required=True)
     parser.add_argument("--scenario", required=True)
+    parser.add_argument("--end-margin-m", type=float,
+                        help="m the truth pass runs past the last estimated unit")
     parser.add_argument("-o", "--output", required=True)
     args = parser.parse_args(argv)
     try:
+        if args.end_margin_m is not None and not args.end_margin_m >= 0:
+            raise ValueError(f"--end-margin-m: {args.end_margin_m} must be >= 0 (m)")
         config = truth_config(args.model, json.loads(args.truth), args.scenario,
-                              args.scatter_seed)
+                              args.scatter_seed, args.end_margin_m)
     except (ValueError, ConfigError) as exc:
         print(f"field_truth: error: {exc}", file=sys.stderr)
         return 2
