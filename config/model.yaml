@@ -385,12 +385,17 @@ estimation:
       fully loose unit changes the signal by 0.2 x RMS one unit ahead and by 1.4e-2 x RMS up to
       6-7 m ahead (docs/robust-estimation.md)
   robust_settle_m:
-    value: 0.0
+    value: 15.0
     unit: m
     source: >-
-      robust method: the first metres of a pass are simulated but not compared, so that a
-      measured train that was already running (the model starts it static) has settled; 0 for
-      a pass simulated from a static start; set it for a moving start
+      robust method: for a record of a train already running, the model's train starts this
+      far before the pass (on healthy lead-in slabs; the rear wheels on the recorded profile
+      mirrored about its start) and these samples are simulated but not compared; as far as
+      the record reaches back if less, 0 for a record that begins at the pass (a simulated
+      static start). The static start differs from a running train by 0.57 x the signal RMS
+      at the start, 7.6e-3 x after 10 m, 2.0e-3 x after 15 m, 7e-4 x after 20 m
+      (docs/measure_moving_start.py, 300 km/h); the known track before the estimated units
+      is only 7.6 m of the front wheel's travel, too little to settle on
   robust_ar_order:
     value: 4
     unit: "-"

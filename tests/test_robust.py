@@ -200,3 +200,55 @@ def test_robust_takes_the_improved_estimate_it_is_given(mismatch, rough_model):
     assert result.n_forward_evaluations == mismatch["fits"][1].passes  # no GA simulations
     assert np.array_equal(result.damage, mismatch["fits"][1].degrees)
     assert np.array_equal(result.robust.values, mismatch["fits"][1].values)
+
+
+@pytest.fixture(scope="module")
+def moving_start(tmp_path_factory):
+    """A pass recorded with the train already running (30 m of lead-in), unit 4 at 0.5,
+    1 % noise, and the robust estimate with the default settling length (15 m) and with
+    none (robust_settle_m 0: the model's static start compared from the first sample)."""
+    d = tmp_path_factory.mktemp("moving")
+    truth = d / "truth.yaml"
+    truth.write_text(yaml.safe_dump(SHORT_TRACK))
+    clean, meas = d / "clean.h5", d / "meas.h5"
+    assert main(["simulate", "--config", str(truth), "--damage", "4:0.5", "--seed", "7",
+                 "--lead-in-m", "30", "-o", str(clean)]) == 0
+    assert main(["noise", str(clean), "--level", "0.01", "--seed", "1", "-o", str(meas)]) == 0
+    estimates = {}
+    for settle in (15.0, 0.0):
+        cfg = d / f"settle{settle:g}.yaml"
+        cfg.write_text(yaml.safe_dump({
+            **SHORT_TRACK,
+            "estimation": {"calibrate": {"value": {"rail_pad.stiffness":
+                                                   {"lower": 0.6, "upper": 1.5}}},
+                           "robust_settle_m": {"value": settle}}}))
+        out = d / f"est{settle:g}.h5"
+        assert main(["estimate", str(meas), "--config", str(cfg), "--method", "robust",
+                     "--quiet", "-o", str(out)]) == 0
+        estimates[settle] = read_estimate(out)
+    return estimates
+
+
+def test_a_moving_start_settles_before_the_pass(moving_start):
+    """With the train settling over 15 m of lead-in before the pass (measured on this case:
+    E 1.6e-3, max error 0.016), robust flags only unit 4 and recovers it within 0.05; compared
+    from the model's static start it flags healthy units (measured: 3 flagged, E 0.14)."""
+    true = np.zeros(10)
+    true[3] = 0.5
+    settled, static = moving_start[15.0], moving_start[0.0]
+    assert np.array_equal(settled["flagged"], true > 0)
+    assert np.max(np.abs(settled["damage"] - true)) < 0.05
+    assert np.any(static["flagged"] & (true == 0))
+    assert np.max(np.abs(static["damage"] - true)) > 0.2
+
+
+def test_a_record_that_begins_at_the_pass_is_not_settled(files):
+    """A record simulated from the static start (nothing before the pass): the settling
+    length is 0 whatever robust_settle_m says, so the estimate is that of a static start."""
+    from cmdea.config import load_config, model_parameters
+    from cmdea.hdf5io import read_measured
+    from cmdea.measured import settling_length
+
+    _, cfg, meas = files
+    params = model_parameters(load_config(str(cfg)))
+    assert settling_length(read_measured(meas), params, 300.0, 15.0) == 0.0

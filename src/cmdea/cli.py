@@ -327,24 +327,47 @@ def _read_start(path: str) -> np.ndarray:
         raise UsageError(f"--start: {exc}") from None
 
 
-def _measured_model(config: dict, path: str):
+def _measured_model(config: dict, path: str, settle_m: float = 0.0):
     """The measured file ``path``, the model of its pass and the signal of that pass (the
-    record cropped to it); UsageError naming the file. Nothing of ``/truth`` is read."""
-    from cmdea.config import model_parameters
+    record cropped to it); UsageError naming the file. Nothing of ``/truth`` is read.
+
+    ``settle_m`` > 0 (the robust method's ``robust_settle_m``), for a record of a train already
+    running: the model's train starts up to that far before the pass (as far as the record
+    reaches back), on healthy lead-in slabs, and the record's samples from there on are its
+    signal; the estimator compares from the pass's start. A record that begins at the pass
+    (a simulated static start) is taken as it is. The returned file is in the model's
+    coordinates; the fourth value is the settling length run (m)."""
+    from cmdea.config import model_parameters, with_lead_in
     from cmdea.hdf5io import read_measured
-    from cmdea.measured import MeasuredFileError, check_before_model, model_profile, pass_signal
+    from cmdea.measured import (
+        MeasuredFileError,
+        check_before_model,
+        model_profile,
+        pass_signal,
+        settling_length,
+        settling_profile,
+        shifted_record,
+    )
 
     measured = read_measured(path)
     try:
-        speed = check_before_model(measured, model_parameters(config))
-        model = _build_model(config, speed, *model_profile(measured))
+        params = model_parameters(config)
+        speed = check_before_model(measured, params)
+        x, z = model_profile(measured)
+        settle_m = settling_length(measured, params, speed, settle_m)
+        if settle_m > 0:
+            params, slabs, _ = with_lead_in(params, settle_m, speed)
+            shift = slabs * params.geometry.slab_length
+            x, z = settling_profile(x, z, shift)
+            measured = shifted_record(measured, shift, slabs * params.geometry.units_per_slab)
+        model = _build_model(config, speed, x, z, params=params)
         signal = pass_signal(measured, model)
     except MeasuredFileError as exc:
         raise UsageError(f"{path}: {exc}") from None
-    return measured, model, signal
+    return measured, model, signal, settle_m
 
 
-def _reference(config: dict, path: str):
+def _reference(config: dict, path: str, settle_m: float = 0.0):
     """A reference pass for the robust method: refused in one line unless it is a pass over
     the same track layout at the same sampling rate (any speed in the model's range)."""
     from cmdea.config import model_parameters, values
@@ -359,8 +382,9 @@ def _reference(config: dict, path: str):
     if abs(rate - ours) > 1e-9 * ours:
         raise UsageError(f"--reference: {path}: sampling rate {rate:g} Hz, the measured pass's "
                          f"{ours:g} Hz")
-    _, ref_model, ref_signal = _measured_model(config, path)  # its positions must cover the pass
-    return ref_model, ref_signal, measured["track/damage"]
+    # its positions must cover the pass
+    measured, ref_model, ref_signal, settled = _measured_model(config, path, settle_m)
+    return ref_model, ref_signal, measured["track/damage"], settled
 
 
 def _recorded_geometry(attrs: dict) -> dict | None:
@@ -451,14 +475,19 @@ def cmd_estimate(args) -> None:
     config = load_config(args.config)
     refuse_variability(config)
     options = estimation_options(config, args.generations)
-    measured, model, signal = _measured_model(config, args.input)
-    references = [_reference(config, path) for path in args.reference]
+    settle_m = options.robust_settle_m if args.method == "robust" else 0.0
+    measured, model, signal, settled = _measured_model(config, args.input, settle_m)
+    references = [_reference(config, path, settle_m) for path in args.reference]
     start = _read_start(args.start) if args.start else None
     say = _progress(args.quiet)
     estimator = Estimator(model, signal, measured["track/damage"], options, progress=say)
     say(f"estimate: {args.method}, {model.geometry.n_estimated} units, seed {args.seed}")
+    if settled > 0:
+        say(f"estimate: the record reaches back before the pass: the model's train settles "
+            f"over {settled:.2f} m before it")
     result = estimator.run(args.method, np.random.default_rng(args.seed), start=start,
-                           references=references)
+                           references=references,
+                           settle_m=settled if args.method == "robust" else None)
     truth = read_truth(args.input)  # scoring only: the estimate above never saw it
     scores = ({} if truth is None
               else metrics.summarize(truth["estimated_damage"], result.damage, args.threshold))

@@ -68,6 +68,51 @@ def model_profile(measured: dict) -> tuple[np.ndarray, np.ndarray]:
     return x[keep], z[keep]
 
 
+def settling_length(measured: dict, params: ModelParameters, speed_kmh: float,
+                    settle_m: float) -> float:
+    """How far before the pass (m, a whole number of samples' travel) the model's train can
+    start to settle: ``settle_m``, or as far as the record reaches back before the front
+    wheel's start if that is less (0 for a record that begins at the pass: a static start)."""
+    if settle_m <= 0:
+        return 0.0
+    position = np.asarray(measured["signal/position_m"], dtype=float)
+    front_start = params.rear_wheel_start + params.vehicle.wheel_lags()[-1]
+    travel = speed_kmh / 3.6 / params.integration.sampling_rate
+    samples = np.floor((min(settle_m, front_start - position[0]) + 1e-9) / travel)
+    return float(samples * travel) if samples >= 1 else 0.0
+
+
+def settling_profile(x: np.ndarray, z: np.ndarray, shift_m: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded profile (from x = 0) for a model whose track begins ``shift_m`` earlier
+    (lead-in slabs for the train to settle on): positions moved by ``shift_m``, and over the
+    lead-in, where nothing was recorded, the profile mirrored about x = 0 (continuous, of the
+    same statistics). Only the rear wheels run on the mirrored part before the compared pass
+    begins; the front wheel settles on the recorded profile."""
+    x, z = np.asarray(x, dtype=float), np.asarray(z, dtype=float)
+    if x[0] > 1e-9:
+        raise MeasuredFileError(f"/irregularity/x_m: the profile starts at {x[0]:g} m, not 0")
+    inside = x <= shift_m + 1e-9
+    back = (x > 1e-9) & inside
+    mirrored_x, mirrored_z = shift_m - x[back][::-1], z[back][::-1]
+    if mirrored_x.size == 0 or mirrored_x[0] > 1e-9:
+        raise MeasuredFileError(
+            f"/irregularity/x_m: {x[-1]:g} m of profile cannot be mirrored over a lead-in of "
+            f"{shift_m:g} m")
+    return np.concatenate([mirrored_x, x + shift_m]), np.concatenate([mirrored_z, z])
+
+
+def shifted_record(measured: dict, shift_m: float, n_units_before: int) -> dict:
+    """``measured`` in the coordinates of a model whose track begins ``shift_m`` earlier, with
+    ``n_units_before`` healthy known units in front of the file's track."""
+    out = dict(measured)
+    out["signal/position_m"] = np.asarray(measured["signal/position_m"], dtype=float) + shift_m
+    known = measured.get("track/damage")
+    if known is not None:
+        out["track/damage"] = np.concatenate([np.zeros(n_units_before), known])
+    return out
+
+
 def pass_signal(measured: dict, model: CoupledModel) -> np.ndarray:
     """The samples of the file's signal that are the model's pass (the signal cropped).
 

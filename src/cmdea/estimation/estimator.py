@@ -18,8 +18,10 @@ METHODS = ("improved", "regular", "refined", "robust")
 # The methods that begin with the improved estimate and may be given it (``start``).
 STARTS_FROM_IMPROVED = ("refined", "robust")
 
-# A reference pass for the robust method: (model of its pass, measured signal, known damage).
-Reference = tuple[CoupledModel, np.ndarray, np.ndarray | None]
+# A reference pass for the robust method: (model of its pass, measured signal, known damage),
+# and optionally the m at the start of its model's pass that only settle the train (default 0).
+Reference = tuple[CoupledModel, np.ndarray, np.ndarray | None] | tuple[
+    CoupledModel, np.ndarray, np.ndarray | None, float | None]
 
 
 class Estimator(PassWindows):
@@ -36,11 +38,14 @@ class Estimator(PassWindows):
         rng: np.random.Generator,
         start: np.ndarray | None = None,
         references: list[Reference] | None = None,
+        settle_m: float | None = None,
     ) -> EstimationResult:
         """Estimate with ``method``; ``refined`` and ``robust`` may start from a given improved
         estimate (``start``) instead of running the phased GA themselves; ``robust`` takes
         earlier passes of the same stretch (``references``) and estimates the degrees
-        developed since."""
+        developed since; it compares the samples from ``settle_m`` (default 0) past the
+        model's start: the lead-in a caller put before the pass for a running train to settle
+        on (the CLI does, for ``robust_settle_m``)."""
         if method not in METHODS:
             raise ValueError(f"method: {method!r} is not one of {', '.join(METHODS)}")
         if start is not None:
@@ -60,7 +65,7 @@ class Estimator(PassWindows):
                 improved_damage, phases = improved(self, rng)
             else:
                 phases = []
-            fit, robust_phases = self._robust(references or [], improved_damage)
+            fit, robust_phases = self._robust(references or [], improved_damage, settle_m)
             phases = phases + robust_phases
             damage = fit.degrees
         elif method == "improved":
@@ -85,14 +90,14 @@ class Estimator(PassWindows):
             fit,
         )
 
-    def _robust(self, references: list[Reference], start: np.ndarray | None):
+    def _robust(self, references: list[Reference], start: np.ndarray | None,
+                settle_m: float | None = None):
         nuisances = self.options.calibrate
         if references:
             # A uniform mortar factor is a uniform degree: the reference's state replaces it.
             nuisances = tuple(n for n in nuisances if n.name != "ca_mortar.stiffness_per_length")
-        data = pass_data(self.model, self.measured, self.known, nuisances)
-        refs = [pass_data(model, measured, known, nuisances)
-                for model, measured, known in references]
+        data = pass_data(self.model, self.measured, self.known, nuisances, settle_m)
+        refs = [pass_data(*ref[:3], nuisances, *ref[3:]) for ref in references]
         fit, phases = robust(data, self.options, refs, self.progress, start)
         self.n_evaluations += fit.passes
         return fit, phases

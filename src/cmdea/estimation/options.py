@@ -68,7 +68,7 @@ class EstimationOptions:
     robust_calibration_iterations: int = 6
     robust_iterations: int = 12
     robust_guard_units: int = 4
-    robust_settle_m: float = 0.0
+    robust_settle_m: float = 15.0
     robust_ar_order: int = 4
     robust_flag_z: float = 2.326
     robust_flag_min_degree: float = 0.05

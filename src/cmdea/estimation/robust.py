@@ -26,8 +26,13 @@ its own factors, and the later pass's degrees are those developed since,
 keep = (1 - g)(1 - d) per unit. Several references are taken in order, each from the state
 the previous one left.
 
-The first ``robust_settle_m`` metres of a pass are simulated but never compared: the model
-starts the car from static equilibrium, a measured train was already running.
+A moving start: the model starts the car from static equilibrium, a measured train was
+already running, and the two differ by half the signal's RMS at the start and still by 0.8 %
+10 m on (docs/measure_moving_start.py), over the very samples of the known track. So for a
+record that reaches back before the pass, ``cmdea estimate`` puts up to ``robust_settle_m``
+of healthy lead-in slabs before the model's track (:func:`cmdea.measured.settling_profile`),
+and the first ``settle_m`` metres of each pass (:class:`PassData`) are simulated but never
+compared.
 """
 
 from __future__ import annotations
@@ -55,10 +60,13 @@ class PassData:
     calibration: Calibration
     measured: np.ndarray  # the wheel acceleration, sample 0 at the model's start
     known: np.ndarray  # degrees of every unit of the model outside the estimated ones
+    # m at the start of the model's pass simulated but not compared (a lead-in the caller
+    # added for a running train to settle on; None: 0)
+    settle_m: float | None = None
 
 
 def pass_data(model: CoupledModel, measured: np.ndarray, known_damage: np.ndarray | None,
-              nuisances: tuple[Nuisance, ...]) -> PassData:
+              nuisances: tuple[Nuisance, ...], settle_m: float | None = None) -> PassData:
     """The robust method's view of a pass over ``model`` (its speed and profile as measured)."""
     cal = Calibration(model.params, model.speed_kmh, model.irregularity_x, model.irregularity_z,
                       nuisances)
@@ -68,7 +76,9 @@ def pass_data(model: CoupledModel, measured: np.ndarray, known_damage: np.ndarra
     measured = np.asarray(measured, dtype=float)
     if measured.size < cal.n_samples:
         raise ValueError(f"measured: {measured.size} samples, {cal.n_samples} needed")
-    return PassData(cal, measured, known)
+    if settle_m is not None and not (np.isfinite(settle_m) and settle_m >= 0):
+        raise ValueError(f"settle_m: {settle_m} must be >= 0 (m)")
+    return PassData(cal, measured, known, settle_m)
 
 
 @dataclass
@@ -120,7 +130,8 @@ class JointProblem:
         position = self.cal.nominal.position_m[: self.cal.n_samples]
         start = self.cal.nominal.front_start
         # The compared samples: after the settling stretch (the model's static start).
-        self.compared = position >= start + options.robust_settle_m
+        settle = 0.0 if data.settle_m is None else data.settle_m
+        self.compared = position >= start + settle - 1e-9
         guard = self.geo.estimated_start - options.robust_guard_units * self.geo.unit_length
         self.over_known = self.compared & (position < guard)
         self.passes = 0
