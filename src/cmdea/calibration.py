@@ -70,12 +70,6 @@ _FACTOR_FIELDS = {
     "vehicle.car_body_pitch_inertia": ("vehicle", "car_body_pitch_inertia"),
 }
 NUISANCE_NAMES = (*_FACTOR_FIELDS, "speed", "offset")
-# The factors whose upper bound raises the coupled system's top frequency (pads, primary
-# suspension; a heavier car stiffens the contact linearised at its static load), and the share
-# of the stability limit the calibration's rail-mode count keeps inside.
-STIFFENING = ("rail_pad.stiffness", "vehicle.primary_stiffness_per_axle_box",
-              "vehicle.car_body_mass")
-CALIBRATION_MARGIN = 0.98
 # Forward-difference steps (those of DEFAULT_NUISANCES): relative 1e-3 for a factor (a smooth
 # effect far above the kernel's round-off), 1e-4 for the speed (its effect grows along the
 # pass), 5 mm for the offset (within the profile's smooth interpolation between samples).
@@ -145,18 +139,13 @@ class Calibration:
         self.speed_kmh = float(speed_kmh)
         self.irregularity_x = np.asarray(irregularity_x, dtype=float)
         self.irregularity_z = np.asarray(irregularity_z, dtype=float)
-        # Stiffer pads raise the top rail-pad modes, a stiffer primary suspension and a heavier
-        # car (a stiffer linearised contact) the coupled ones: the mode count is the most that
-        # is stable with all three at the top of their range, and 2 % inside the stability
-        # limit, for the static state moves with the speed and profile offset (at pads alone
-        # and the limit itself, pads, primary and car body at 1.5 with speed 0.97 gave a
-        # ratio of 0.901 on the CI track with a lead-in: no model).
-        stiffest = {n.name: n.upper for n in self.nuisances if n.name in STIFFENING}
+        # Stiffer pads raise the top rail-pad modes: the mode count is the most that is stable
+        # with the pads at the top of their range, so that every model in the range is stable.
+        stiffest = {n.name: n.upper for n in self.nuisances if n.name == "rail_pad.stiffness"}
         if params.rail_modes is None:
             top = CoupledModel(apply_factors(params, stiffest), speed_kmh,
                                self.irregularity_x, self.irregularity_z)
-            n_rail = top.max_stable_rail_modes(CALIBRATION_MARGIN * top.STABILITY_MARGIN)
-            params = dataclasses.replace(params, rail_modes=n_rail)
+            params = dataclasses.replace(params, rail_modes=top.n_rail)
         self.params = params
         self.nominal = CoupledModel(params, speed_kmh, self.irregularity_x, self.irregularity_z)
         nominal = self.nominal

@@ -587,11 +587,10 @@ class CoupledModel:
     # 0.91 and 0.98 (230 and 240 rail modes at h = 1e-4 s). Stable means a ratio below this.
     STABILITY_MARGIN = 0.9
 
-    def max_stable_rail_modes(self, margin: float | None = None) -> int:
-        """The most rail modes for which the stability ratio stays below ``margin`` (default
-        STABILITY_MARGIN; bisection on the rail subsystem; the model is not changed)."""
-        margin = self.STABILITY_MARGIN if margin is None else margin
-        return max_stable_rail_modes(self._rail_subsystem(), margin)
+    def max_stable_rail_modes(self) -> int:
+        """The most rail modes for which the stability ratio stays below STABILITY_MARGIN
+        (bisection on the rail subsystem; the model is not changed)."""
+        return max_stable_rail_modes(self._rail_subsystem(), self.STABILITY_MARGIN)
 
     # ----------------------------------------------------------------------- matrices
     def track_operators(self) -> tuple[np.ndarray, np.ndarray]:
