@@ -47,7 +47,7 @@ from scipy.signal import lfilter
 from cmdea.calibration import Calibration, Nuisance
 from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
 from cmdea.estimation.refined import healthy_prior_round
-from cmdea.model import CoupledModel
+from cmdea.model import CoupledModel, ModelError
 
 _TINY = 1e-300
 Z95 = 1.959964  # two-sided 95 % normal quantile
@@ -203,8 +203,9 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
                 np.max(np.abs(dz[:p])) < 1e-7:
             break
         z_new = np.clip(z + dz, lo, hi)
-        r_new, jt_new, jd_new = problem.evaluate(z_new[:p], z_new[p:], with_theta=fit_theta)
-        f_new = float(r_new @ r_new)
+        trial = _evaluate_or_none(problem, z_new[:p], z_new[p:], with_theta=fit_theta)
+        r_new, jt_new, jd_new = trial if trial is not None else (None, None, None)
+        f_new = float(r_new @ r_new) if trial is not None else np.inf
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
             z, r, jt, jd, f = z_new, r_new, jt_new, jd_new, f_new
@@ -217,6 +218,16 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
         if gain < opt.refine_ftol or rejected >= opt.refine_max_rejections:
             break
     return JointFit(z[:p], z[p:], r, jt, jd, free.copy(), f, history)
+
+
+def _evaluate_or_none(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
+                      **kwargs):
+    """``problem.evaluate`` at a trial point, or None where the nuisances give no model (an
+    explicit integration unstable at the corner of their ranges): the step is rejected."""
+    try:
+        return problem.evaluate(theta, degrees, **kwargs)
+    except ModelError:
+        return None
 
 
 def calibrate_on_known(problem: JointProblem, theta: np.ndarray, iterations: int,
@@ -238,7 +249,11 @@ def calibrate_on_known(problem: JointProblem, theta: np.ndarray, iterations: int
         step = lsq_linear(a, np.concatenate([-r, np.zeros(theta.size)]),
                           bounds=(lo - theta, hi - theta)).x
         trial = np.clip(theta + step, lo, hi)
-        r_new, jt_new, _ = problem.evaluate(trial, zeros, with_degrees=False, upto=upto)
+        evaluated = _evaluate_or_none(problem, trial, zeros, with_degrees=False, upto=upto)
+        if evaluated is None:  # no stable model there: a rejected step
+            lam *= 4.0
+            continue
+        r_new, jt_new, _ = evaluated
         f_new = float(r_new[mask] @ r_new[mask])
         gain = (f - f_new) / max(f, _TINY)
         if f_new < f:
