@@ -76,9 +76,8 @@ def settling_length(measured: dict, params: ModelParameters, speed_kmh: float,
     if settle_m <= 0:
         return 0.0
     position = np.asarray(measured["signal/position_m"], dtype=float)
-    front_start = params.rear_wheel_start + params.vehicle.wheel_lags()[-1]
     travel = speed_kmh / 3.6 / params.integration.sampling_rate
-    samples = np.floor((min(settle_m, front_start - position[0]) + 1e-9) / travel)
+    samples = np.floor((min(settle_m, params.front_start - position[0]) + 1e-9) / travel)
     return float(samples * travel) if samples >= 1 else 0.0
 
 

@@ -53,6 +53,11 @@ class ModelParameters:
     end_margin: float = 0.65
     irregularity_spacing: float = 0.05
 
+    @property
+    def front_start(self) -> float:
+        """Where the front wheel stands when the pass starts (m)."""
+        return self.rear_wheel_start + self.vehicle.wheel_lags()[-1]
+
 
 class ModelError(ValueError):
     """A parameter combination the model refuses (the message names the field)."""
@@ -365,7 +370,7 @@ class CoupledModel:
         self.speed_kmh = float(speed_kmh)
         self.speed = self.speed_kmh / 3.6
         self.wheel_lags = p.vehicle.wheel_lags()
-        self.front_start = p.rear_wheel_start + self.wheel_lags[-1]
+        self.front_start = p.front_start
         self.front_end = geo.estimated_end + p.end_margin
         if self.front_end > geo.length:
             raise ModelError("geometry.end_margin: the front wheel would leave the model")

@@ -41,8 +41,6 @@ def runs_frame(metrics: list[dict[str, Any]]) -> pd.DataFrame:
 def _pooled(group: pd.DataFrame, column: str = "estimate") -> tuple[np.ndarray, np.ndarray]:
     """True degrees and ``column`` (estimate, or score: the degrees detection is decided on)
     pooled over the realisations."""
-    if column not in group or group[column].isna().any():
-        column = "estimate"  # metrics written before the score was kept
     return (np.concatenate([np.asarray(t, float) for t in group["true"]]),
             np.concatenate([np.asarray(e, float) for e in group[column]]))
 
