@@ -1,7 +1,9 @@
-"""The sine couplings as half-size products (integration.SineSplit).
+"""The sine couplings as half-size products (integration.SineSplit) and the slab sides as
+products over all slabs (integration.SlabBlocks).
 
 Self-consistency checks (the code against itself): the split products equal the dense
-matrix products of the same shapes; the physics checks of the model run through the split.
+matrix products of the same shapes, the blocks the per-point loop; the physics checks of
+the model run through both.
 """
 
 from __future__ import annotations
@@ -63,3 +65,61 @@ def test_split_rebuilds_the_shapes():
     assert split.exact
     rebuilt = integration.dense_from_split(split, n_points)
     assert np.abs(rebuilt - shapes).max() <= 1e-12 * np.abs(shapes).max()
+
+
+def test_the_slabs_of_the_model_share_their_shapes(smooth_model):
+    """Every slab carries its pads and mortar points at the same places: the blocks serve."""
+    data = smooth_model._data
+    assert data.pad_blocks.exact and data.ca_blocks.exact
+
+
+@pytest.mark.parametrize("n_batch", [1, 3])
+@pytest.mark.parametrize("coupling", ["pads", "mortar"])
+def test_slab_blocks_equal_the_per_point_loop(smooth_model, coupling, n_batch):
+    """Self-consistency: the slab side by the blocks' two products equals the per-point loop
+    (forces at the points and the slabs' modal forces) to 1e-12."""
+    data = smooth_model._data
+    if coupling == "pads":
+        point_slab, shapes, blocks, sign, kept = (
+            data.pad_slab, data.pad_slab_shapes, data.pad_blocks, 1.0, False
+        )
+    else:
+        point_slab, shapes, blocks, sign, kept = (
+            data.ca_slab, data.ca_slab_shapes, data.ca_blocks, -1.0, True
+        )
+    n_slabs = smooth_model.geometry.slabs
+    nm = data.n_slab_modes
+    rng = np.random.default_rng(5)
+    other = rng.standard_normal((point_slab.size, n_batch))
+    slab_modal = rng.standard_normal((nm, n_slabs * n_batch))
+    keep = rng.uniform(0.0, 1.0, (point_slab.size, n_batch))
+    results = []
+    for b in (blocks, integration.no_blocks()):
+        points, modal = other.copy(), slab_modal.copy()
+        a_slab = np.zeros((n_slabs * nm, n_batch))
+        scratch = np.zeros((b.shapes.shape[0], n_slabs * n_batch))
+        integration._slab_side(points, modal, keep, sign, kept, point_slab, shapes, b, scratch,
+                               a_slab)
+        results.append((points, a_slab))
+    (p_blocks, a_blocks), (p_loop, a_loop) = results
+    assert np.abs(p_blocks - p_loop).max() <= 1e-12 * np.abs(p_loop).max()
+    assert np.abs(a_blocks - a_loop).max() <= 1e-12 * np.abs(a_loop).max()
+    # and the loop against the dense matrix of the slab shapes, written out here
+    dense = np.zeros((point_slab.size, n_slabs * nm))
+    for i, j in enumerate(point_slab):
+        dense[i, j * nm : (j + 1) * nm] = shapes[i]
+    slab_dofs = slab_modal.reshape(nm, n_slabs, n_batch).transpose(1, 0, 2).reshape(-1, n_batch)
+    force = sign * (other - dense @ slab_dofs) * (keep if kept else 1.0)
+    assert np.abs(p_loop - force).max() <= 1e-12 * np.abs(force).max()
+    assert np.abs(a_loop - sign * dense.T @ force).max() <= 1e-12 * np.abs(a_loop).max()
+
+
+def test_slabs_of_other_layouts_fall_back_to_the_loop():
+    """Unequal point counts, points out of slab order or other shapes: no blocks."""
+    shapes = np.tile(np.arange(1.0, 4.0), (6, 1))  # 6 points, 3 modes, all alike
+    assert integration.slab_blocks(np.repeat(np.arange(3), 2), shapes, 3).exact
+    assert not integration.slab_blocks(np.array([0, 0, 0, 1, 2, 2]), shapes, 3).exact
+    assert not integration.slab_blocks(np.array([0, 1, 0, 1, 2, 2]), shapes, 3).exact
+    other = shapes.copy()
+    other[3, 1] *= 1.0 + 1e-9
+    assert not integration.slab_blocks(np.repeat(np.arange(3), 2), other, 3).exact

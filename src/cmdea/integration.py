@@ -43,17 +43,33 @@ class SineSplit(NamedTuple):
     exact: bool
     fold_index: np.ndarray  # (modes,) base mode index (m - 1) each mode folds onto, -1: none
     fold_sign: np.ndarray  # (modes,) its sign
+    fold_row: np.ndarray  # (modes,) row of that base mode in SplitWork.modes, -1: none
     odd: np.ndarray  # (N/2, odd base modes) shapes of modes 1, 3, ... on the first half
     even: np.ndarray  # (N/2, even base modes) modes 2, 4, ...
     odd_t: np.ndarray  # transposes, C-contiguous
     even_t: np.ndarray
 
 
+class SlabBlocks(NamedTuple):
+    """The slab side of a coupling (rail pads or mortar points) as two small products over
+    every slab at once (``exact`` False: not that geometry, the per-point loops serve).
+
+    When every slab carries the same number of points at the same places along it, listed
+    slab by slab, each slab's shapes at its points are the first slab's (to 1e-12): the slab
+    side is then shapes (points per slab x slab modes) @ the slab modal values laid out
+    (slab modes x slabs * batch), and the transpose back; one BLAS product each way instead of
+    a loop over points with the slab modes innermost (10x faster for 16 slabs).
+    """
+
+    exact: bool
+    shapes: np.ndarray  # (points per slab, slab modes)
+    shapes_t: np.ndarray  # (slab modes, points per slab)
+
+
 class SplitWork(NamedTuple):
     """Scratch of one split coupling: base-mode amplitudes, half-point sums and differences."""
 
-    modes_odd: np.ndarray  # (odd base modes, batch)
-    modes_even: np.ndarray  # (even base modes, batch)
+    modes: np.ndarray  # (base modes, batch): the odd ones (1, 3, ...) first, then the even
     half_sum: np.ndarray  # (N/2, batch)
     half_diff: np.ndarray  # (N/2, batch)
 
@@ -71,7 +87,8 @@ def _fold_map(n_modes: int, n_points: int) -> tuple[np.ndarray, np.ndarray]:
 def no_split() -> SineSplit:
     """The dense fallback: empty arrays of the split's types."""
     e2 = np.zeros((0, 0))
-    return SineSplit(False, np.zeros(0, np.int64), np.zeros(0), e2, e2, e2, e2)
+    e1 = np.zeros(0, np.int64)
+    return SineSplit(False, e1, np.zeros(0), e1, e2, e2, e2, e2)
 
 
 def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineSplit:
@@ -91,8 +108,10 @@ def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineS
     half = n_points // 2
     base = shapes[:half, :n_base]
     odd, even = np.ascontiguousarray(base[:, 0::2]), np.ascontiguousarray(base[:, 1::2])
-    split = SineSplit(True, index, sign, odd, even, np.ascontiguousarray(odd.T),
-                      np.ascontiguousarray(even.T))
+    n_odd = odd.shape[1]
+    row = np.where(index < 0, -1, np.where(index % 2 == 0, index // 2, n_odd + index // 2))
+    split = SineSplit(True, index, sign, row.astype(np.int64), odd, even,
+                      np.ascontiguousarray(odd.T), np.ascontiguousarray(even.T))
     if not np.allclose(dense_from_split(split, n_points), shapes, rtol=0.0,
                        atol=1e-12 * np.abs(shapes).max()):
         return no_split()
@@ -110,11 +129,33 @@ def dense_from_split(split: SineSplit, n_points: int) -> np.ndarray:
     return full[:, cols] * split.fold_sign
 
 
+def no_blocks() -> SlabBlocks:
+    """The per-point fallback: empty arrays of the blocks' types."""
+    e2 = np.zeros((0, 0))
+    return SlabBlocks(False, e2, e2)
+
+
+def slab_blocks(point_slab: np.ndarray, point_shapes: np.ndarray, n_slabs: int) -> SlabBlocks:
+    """The blocks of a coupling whose point i lies on slab ``point_slab[i]`` with the slab's
+    mode shapes ``point_shapes[i]`` there, or ``no_blocks()`` unless every slab holds the same
+    count of points, in slab order, with the first slab's shapes to 1e-12."""
+    n_points = point_slab.size
+    if n_slabs < 1 or n_points % n_slabs:
+        return no_blocks()
+    per = n_points // n_slabs
+    if not np.array_equal(point_slab, np.repeat(np.arange(n_slabs), per)):
+        return no_blocks()
+    first = point_shapes[:per]
+    scale = max(float(np.abs(point_shapes).max()), np.finfo(float).tiny)
+    if np.abs(point_shapes.reshape(n_slabs, per, -1) - first).max() > 1e-12 * scale:
+        return no_blocks()
+    return SlabBlocks(True, np.ascontiguousarray(first), np.ascontiguousarray(first.T))
+
+
 def make_split_work(split: SineSplit, n_batch: int) -> SplitWork:
     """Scratch for one split coupling (empty arrays for the dense fallback)."""
     return SplitWork(
-        np.zeros((split.odd.shape[1], n_batch)),
-        np.zeros((split.even.shape[1], n_batch)),
+        np.zeros((split.odd.shape[1] + split.even.shape[1], n_batch)),
         np.zeros((split.odd.shape[0], n_batch)),
         np.zeros((split.odd.shape[0], n_batch)),
     )
@@ -162,6 +203,8 @@ class KernelData(NamedTuple):
     hertz_g: float  # m/N^(2/3)
     rail_split: SineSplit  # pad_rail_shapes as half-size products (or exact False)
     support_split: SineSplit  # support_shapes likewise
+    pad_blocks: SlabBlocks  # the pads' slab side as products over all slabs (or exact False)
+    ca_blocks: SlabBlocks  # the mortar points' likewise
 
 
 class KernelWork(NamedTuple):
@@ -176,8 +219,10 @@ class KernelWork(NamedTuple):
     pad: np.ndarray  # (pads, batch)
     support: np.ndarray  # (support modes, batch)
     ca: np.ndarray  # (CA points, batch)
-    slab_pad: np.ndarray  # (slab DOFs, batch)
-    slab_ca: np.ndarray  # (slab DOFs, batch)
+    slab_pad: np.ndarray  # (slab modes, slabs * batch): k q + c v of the slabs for the pads
+    slab_ca: np.ndarray  # (slab modes, slabs * batch) likewise for the mortar
+    pad_blocks: np.ndarray  # (pads per slab, slabs * batch), or empty without blocks
+    ca_blocks: np.ndarray  # (mortar points per slab, slabs * batch), or empty
     rail_v: np.ndarray  # (rail modes, batch) or empty
     pad_v: np.ndarray  # (pads, batch) or empty
     support_v: np.ndarray  # (support modes, batch) or empty
@@ -186,8 +231,9 @@ class KernelWork(NamedTuple):
     support_split: SplitWork
 
 
-def make_work(data: KernelData, n_slab_dofs: int, n_batch: int) -> KernelWork:
+def make_work(data: KernelData, n_slabs: int, n_batch: int) -> KernelWork:
     """Scratch arrays for ``n_batch`` members (zeros)."""
+    nm = data.n_slab_modes
     n_rail = data.rail_omega2.size
     n_pads = data.pad_rail_shapes.shape[0]
     n_support = data.support_omega2.size
@@ -202,8 +248,10 @@ def make_work(data: KernelData, n_slab_dofs: int, n_batch: int) -> KernelWork:
         np.zeros((n_pads, n_batch)),
         np.zeros((n_support, n_batch)),
         np.zeros((n_ca, n_batch)),
-        np.zeros((n_slab_dofs, n_batch)),
-        np.zeros((n_slab_dofs, n_batch)),
+        np.zeros((nm, n_slabs * n_batch)),
+        np.zeros((nm, n_slabs * n_batch)),
+        np.zeros((data.pad_blocks.shapes.shape[0], n_slabs * n_batch)),
+        np.zeros((data.ca_blocks.shapes.shape[0], n_slabs * n_batch)),
         general(n_rail, not data.uniform_pads),
         general(n_pads, not data.uniform_pads),
         general(n_support, not data.uniform_ca),
@@ -229,18 +277,18 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
         _matmul(shapes, modal, points)
         return
     n_batch = modal.shape[1]
-    sw.modes_odd[:] = 0.0
-    sw.modes_even[:] = 0.0
+    n_odd = split.odd.shape[1]
+    base = sw.modes
+    base[:] = 0.0
     for k in range(modal.shape[0]):
-        j = split.fold_index[k]
-        if j < 0:
+        r = split.fold_row[k]
+        if r < 0:
             continue
         sg = split.fold_sign[k]
-        dst = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
         for b in range(n_batch):
-            dst[b] += sg * modal[k, b]
-    _matmul(split.odd, sw.modes_odd, sw.half_sum)
-    _matmul(split.even, sw.modes_even, sw.half_diff)
+            base[r, b] += sg * modal[k, b]
+    _matmul(split.odd, base[:n_odd], sw.half_sum)
+    _matmul(split.even, base[n_odd:], sw.half_diff)
     n = points.shape[0]
     for i in range(n // 2):
         for b in range(n_batch):
@@ -264,18 +312,19 @@ def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compile
             q = points[n - 1 - i, b]
             sw.half_sum[i, b] = p + q
             sw.half_diff[i, b] = p - q
-    _matmul(split.odd_t, sw.half_sum, sw.modes_odd)
-    _matmul(split.even_t, sw.half_diff, sw.modes_even)
+    n_odd = split.odd.shape[1]
+    base = sw.modes
+    _matmul(split.odd_t, sw.half_sum, base[:n_odd])
+    _matmul(split.even_t, sw.half_diff, base[n_odd:])
     for k in range(modal.shape[0]):
-        j = split.fold_index[k]
+        r = split.fold_row[k]
         sg = split.fold_sign[k]
-        if j < 0:
+        if r < 0:
             for b in range(n_batch):
                 modal[k, b] = 0.0
         else:
-            src = sw.modes_odd[j // 2] if j % 2 == 0 else sw.modes_even[j // 2]
             for b in range(n_batch):
-                modal[k, b] = sg * src[b]
+                modal[k, b] = sg * base[r, b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -356,8 +405,6 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
     n_batch = X.shape[1]
     n_rail = data.rail_omega2.shape[0]
     n_support = data.support_omega2.shape[0]
-    n_pads = data.pad_rail_shapes.shape[0]
-    n_ca = data.support_shapes.shape[0]
     n_slab_modes = data.n_slab_modes
     n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
     pad_k = data.pad_stiffness
@@ -404,14 +451,25 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
             s_prev = s_curr
             s_curr = s_next
 
-    # Hertz contact, loss of contact allowed.
+    # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
+    # single member, rows of the batch accumulated (contiguous) otherwise.
     for j in range(N_WHEELS):
-        for b in range(n_batch):
+        row = contact[j]
+        if n_batch == 1:
             w_rail = 0.0
             for k in range(n_rail):
-                w_rail += sin_table[j, k] * q_rail[k, b]
-            dz = X[W0 + j, b] - w_rail - data.irregularity[step, j]
-            contact[j, b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
+                w_rail += sin_table[j, k] * q_rail[k, 0]
+            row[0] = w_rail
+        else:
+            row[:] = 0.0
+            for k in range(n_rail):
+                s = sin_table[j, k]
+                q_k = q_rail[k]
+                for b in range(n_batch):
+                    row[b] += s * q_k[b]
+        for b in range(n_batch):
+            dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
+            row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
 
     # Vehicle: gravity, suspension, two wheel loads per wheelset.
     for i in range(N_VEHICLE):
@@ -432,12 +490,17 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
                 f += contact[j, b] * sin_table[j, k]
             a_rail[k, b] = f
             work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
+    # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
+    # for the slab-side products.
     for q in range(n_slabs_modes):
         w2 = data.slab_omega2[q % n_slab_modes]
+        col = (q // n_slab_modes) * n_batch
+        slab_pad_m = slab_pad[q % n_slab_modes]
+        slab_ca_m = slab_ca[q % n_slab_modes]
         for b in range(n_batch):
             a_slab[q, b] = -w2 * q_slab[q, b]
-            slab_pad[q, b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
-            slab_ca[q, b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
+            slab_pad_m[col + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+            slab_ca_m[col + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     for k in range(n_support):
         w2 = data.support_omega2[k]
         dk = data.support_damping[k]
@@ -451,31 +514,8 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
         _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work)
     else:
         _to_points(data.pad_rail_shapes, data.rail_split, work_rail, work_pad, work.rail_split)
-        # The slab side of each pad; short loops over the slab modes go innermost for a single
-        # member, the batch innermost otherwise (contiguous either way).
-        if n_batch == 1:
-            for i in range(n_pads):
-                s0 = pad_slab[i] * n_slab_modes
-                f = work_pad[i, 0]
-                for m in range(n_slab_modes):
-                    f -= pad_slab_shapes[i, m] * slab_pad[s0 + m, 0]
-                work_pad[i, 0] = f
-                for m in range(n_slab_modes):
-                    a_slab[s0 + m, 0] += pad_slab_shapes[i, m] * f
-        else:
-            for i in range(n_pads):
-                s0 = pad_slab[i] * n_slab_modes
-                row = work_pad[i]
-                for m in range(n_slab_modes):
-                    phi = pad_slab_shapes[i, m]
-                    zs = slab_pad[s0 + m]
-                    for b in range(n_batch):
-                        row[b] -= phi * zs[b]
-                for m in range(n_slab_modes):
-                    phi = pad_slab_shapes[i, m]
-                    acc = a_slab[s0 + m]
-                    for b in range(n_batch):
-                        acc[b] += phi * row[b]
+        _slab_side(work_pad, slab_pad, keep, 1.0, False, pad_slab, pad_slab_shapes,
+                   data.pad_blocks, work.pad_blocks, a_slab)
         _to_modes(data.pad_rail_shapes_t, data.rail_split, work_pad, work_rail, work.rail_split)
         for k in range(n_rail):
             for b in range(n_batch):
@@ -486,39 +526,60 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
         _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work)
         return
     _to_points(data.support_shapes, data.support_split, work_support, work_ca, work.support_split)
-    if n_batch == 1:
-        for c in range(n_ca):
-            s0 = ca_slab[c] * n_slab_modes
-            f = -work_ca[c, 0]
-            for m in range(n_slab_modes):
-                f += ca_slab_shapes[c, m] * slab_ca[s0 + m, 0]
-            f *= keep[c, 0]
-            work_ca[c, 0] = f
-            for m in range(n_slab_modes):
-                a_slab[s0 + m, 0] -= f * ca_slab_shapes[c, m]
-    else:
-        for c in range(n_ca):
-            s0 = ca_slab[c] * n_slab_modes
-            row = work_ca[c]
-            kept = keep[c]
-            for b in range(n_batch):
-                row[b] = -row[b]
-            for m in range(n_slab_modes):
-                phi = ca_slab_shapes[c, m]
-                zs = slab_ca[s0 + m]
-                for b in range(n_batch):
-                    row[b] += phi * zs[b]
-            for b in range(n_batch):
-                row[b] *= kept[b]
-            for m in range(n_slab_modes):
-                phi = ca_slab_shapes[c, m]
-                acc = a_slab[s0 + m]
-                for b in range(n_batch):
-                    acc[b] -= phi * row[b]
+    _slab_side(work_ca, slab_ca, keep, -1.0, True, ca_slab, ca_slab_shapes,
+               data.ca_blocks, work.ca_blocks, a_slab)
     _to_modes(data.support_shapes_t, data.support_split, work_ca, work_support, work.support_split)
     for k in range(n_support):
         for b in range(n_batch):
             a_sup[k, b] += work_support[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, blocks, scratch,
+               a_slab):  # pragma: no cover - compiled
+    """The slab side of a uniform coupling, in place at its points.
+
+    ``points`` holds the other side's k w + c v at each point (rail at the pads: sign +1;
+    support layer at the mortar points: sign -1, the mortar then scaled by ``keep``);
+    ``slab_modal`` the slabs' k q + c v (slab modes, slabs * batch). On return ``points``
+    holds the force F = sign (other - slab) [x keep] and a_slab has gained sign * P^T F, with
+    P the slab shapes at the points.
+    """
+    n_batch = points.shape[1]
+    nm = slab_modal.shape[0]
+    if blocks.exact:
+        per = blocks.shapes.shape[0]
+        _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
+        for i in range(points.shape[0]):
+            j = i // per
+            blk = scratch[i - j * per]
+            col = j * n_batch
+            for b in range(n_batch):
+                f = sign * (points[i, b] - blk[col + b])
+                if kept:
+                    f *= keep[i, b]
+                points[i, b] = f
+                blk[col + b] = f
+        _matmul(blocks.shapes_t, scratch, slab_modal)  # P^T F, slab by slab
+        for q in range(a_slab.shape[0]):
+            row = slab_modal[q % nm]
+            col = (q // nm) * n_batch
+            for b in range(n_batch):
+                a_slab[q, b] += sign * row[col + b]
+        return
+    for i in range(points.shape[0]):
+        s0 = point_slab[i] * nm
+        col = point_slab[i] * n_batch
+        for b in range(n_batch):
+            w = 0.0
+            for m in range(nm):
+                w += point_shapes[i, m] * slab_modal[m, col + b]
+            f = sign * (points[i, b] - w)
+            if kept:
+                f *= keep[i, b]
+            points[i, b] = f
+            for m in range(nm):
+                a_slab[s0 + m, b] += sign * point_shapes[i, m] * f
 
 
 @njit(cache=True, fastmath=True, nogil=True)

@@ -581,6 +581,12 @@ class CoupledModel:
             hertz_g=float(self.hertz_g),
             rail_split=integration.sine_split(self.pad_rail_shapes, self.pad_x, L),
             support_split=integration.sine_split(self.ca_support_shapes, self.ca_x, L),
+            pad_blocks=integration.slab_blocks(
+                self.pad_slab, self.pad_slab_shapes, self.geometry.slabs
+            ),
+            ca_blocks=integration.slab_blocks(
+                self.ca_slab, self.ca_slab_shapes, self.geometry.slabs
+            ),
         )
 
     # ----------------------------------------------------------------------------- modes
@@ -737,9 +743,7 @@ class CoupledModel:
 
     # ----------------------------------------------------------------------- dynamics
     def _work(self, n_batch: int) -> KernelWork:
-        return integration.make_work(
-            self._data, self.geometry.slabs * self.n_slab_modes, n_batch
-        )
+        return integration.make_work(self._data, self.geometry.slabs, n_batch)
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
