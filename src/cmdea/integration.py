@@ -471,12 +471,26 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
             dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
             row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
 
-    # Vehicle: gravity, suspension, two wheel loads per wheelset.
+    # Vehicle: gravity, suspension, two wheel loads per wheelset (for a batch, rows of it
+    # accumulated, contiguous).
     for i in range(N_VEHICLE):
-        for b in range(n_batch):
+        if n_batch == 1:
             f = vehicle_gravity[i]
             for m in range(N_VEHICLE):
-                f -= vehicle_k[i, m] * X[m, b] + vehicle_c[i, m] * V[m, b]
+                f -= vehicle_k[i, m] * X[m, 0] + vehicle_c[i, m] * V[m, 0]
+            A[i, 0] = f
+        else:
+            row = A[i]
+            row[:] = vehicle_gravity[i]
+            for m in range(N_VEHICLE):
+                k_im = vehicle_k[i, m]
+                c_im = vehicle_c[i, m]
+                x_m = X[m]
+                v_m = V[m]
+                for b in range(n_batch):
+                    row[b] -= k_im * x_m[b] + c_im * v_m[b]
+        for b in range(n_batch):
+            f = A[i, b]
             if i >= W0:
                 f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
