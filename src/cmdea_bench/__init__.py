@@ -24,6 +24,10 @@ import numpy as np
 from cmdea.hdf5io import read_estimate
 from cmdea.vehicle import FIRST_WHEELSET_DOF
 
+# The stall rule of the extra improved run (estimation.stall_generations; the default, 100,
+# is the paper's budget of 100 generations per phase).
+STALL_GENERATIONS = 20
+
 # Every target and reference figure of the report, with its unit and where it comes from.
 TARGETS: dict[str, dict] = {
     "full_pass": {"value": 0.12, "unit": "s", "source": "project target, one core"},
@@ -31,6 +35,11 @@ TARGETS: dict[str, dict] = {
     "memory": {"value": 500.0, "unit": "MB", "source": "project target"},
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
     "improved": {"value": 12.0, "unit": "s", "source": "project target, one core"},
+    "improved_stall": {
+        "value": 12.0, "unit": "s",
+        "source": "the improved target, measured with a stall rule (a phase stops after "
+        f"{STALL_GENERATIONS} generations without improvement), not the paper's budget",
+    },
     "refined": {
         "value": 20.0, "unit": "s", "source": "project target, one core, from a saved improved"
     },
@@ -179,22 +188,31 @@ def _estimation_reports(damage: str, progress) -> dict:
     package has it) on the case ``damage``, each against its target."""
     from cmdea.estimation import METHODS
 
-    runs = [("improved", ()), ("refined", ("--start", "improved.h5")), ("regular", ())]
+    runs = [
+        ("improved", "improved", ()),
+        ("improved_stall", "improved", ("--config", "stall.yaml")),
+        ("refined", "refined", ("--start", "improved.h5")),
+        ("regular", "regular", ()),
+    ]
     if "robust" in METHODS:
-        runs.append(("robust", ()))
+        runs.append(("robust", "robust", ()))
     reports = {}
     with tempfile.TemporaryDirectory() as tmp:
         measured = os.path.join(tmp, "measured.h5")
         _cli("simulate", "--damage", damage, "-o", measured)
-        for method, extra in runs:
+        with open(os.path.join(tmp, "stall.yaml"), "w") as fh:
+            fh.write(f"estimation:\n  stall_generations: {STALL_GENERATIONS}\n")
+        for name, method, extra in runs:
             progress(f"bench: cmdea estimate --method {method} {' '.join(extra)} ({damage})")
-            extra = tuple(os.path.join(tmp, e) if e.endswith(".h5") else e for e in extra)
-            run = _estimate(measured, method, os.path.join(tmp, f"{method}.h5"), *extra)
-            run["target_s"] = _target(method)
-            if f"paper_{method}" in TARGETS:
-                run["paper_time_s"] = _target(f"paper_{method}")
+            extra = tuple(
+                os.path.join(tmp, e) if e.endswith((".h5", ".yaml")) else e for e in extra
+            )
+            run = _estimate(measured, method, os.path.join(tmp, f"{name}.h5"), *extra)
+            run["target_s"] = _target(name)
+            if f"paper_{name}" in TARGETS:
+                run["paper_time_s"] = _target(f"paper_{name}")
                 run["speedup_vs_paper"] = run["paper_time_s"] / run["cpu_time_s_process"]
-            reports[method] = run
+            reports[name] = run
     return reports
 
 
@@ -289,6 +307,8 @@ def _figures(report: dict) -> list[dict]:
     ]
     labels = {
         "improved": "estimate --method improved",
+        "improved_stall": f"estimate --method improved, stall rule of {STALL_GENERATIONS} "
+        "generations (not the paper's budget)",
         "refined": "estimate --method refined, from a saved improved estimate",
         "regular": "estimate --method regular, the paper's budget",
         "robust": "estimate --method robust",
