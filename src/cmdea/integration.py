@@ -26,6 +26,7 @@ from cmdea.vehicle import FIRST_WHEELSET_DOF, N_DOF, N_WHEELSETS
 N_VEHICLE = N_DOF  # numba freezes module-level integers as constants
 W0 = FIRST_WHEELSET_DOF
 N_WHEELS = N_WHEELSETS
+assert N_WHEELS == 4, "_sine_table is written out for the four wheelsets of the car"
 
 
 class SineSplit(NamedTuple):
@@ -394,6 +395,28 @@ def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):
 
 
 @njit(cache=True, fastmath=True, nogil=True)
+def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - compiled
+    """Rail mode shapes at the four wheels, sin(k theta_j), by the Chebyshev recurrence
+    s_(k+1) = 2 cos(theta) s_k - s_(k-1); the four wheels' recurrences run side by side, so
+    that each hides the others' latency."""
+    t0, t1, t2, t3 = (wavenumber * wheel_x[0], wavenumber * wheel_x[1],
+                      wavenumber * wheel_x[2], wavenumber * wheel_x[3])
+    c0, c1, c2, c3 = 2.0 * math.cos(t0), 2.0 * math.cos(t1), 2.0 * math.cos(t2), \
+        2.0 * math.cos(t3)
+    s0, s1, s2, s3 = math.sin(t0), math.sin(t1), math.sin(t2), math.sin(t3)
+    p0 = p1 = p2 = p3 = 0.0
+    for k in range(sin_table.shape[1]):
+        sin_table[0, k] = scale * s0
+        sin_table[1, k] = scale * s1
+        sin_table[2, k] = scale * s2
+        sin_table[3, k] = scale * s3
+        s0, p0 = c0 * s0 - p0, s0
+        s1, p1 = c1 * s1 - p1, s1
+        s2, p2 = c2 * s2 - p2, s2
+        s3, p3 = c3 * s3 - p3, s3
+
+
+@njit(cache=True, fastmath=True, nogil=True)
 def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover - compiled
     """Fill A and contact from X, V at time step ``step``.
 
@@ -439,17 +462,7 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
     v_sup = V[i_support:]
     a_sup = A[i_support:]
 
-    # Rail mode shapes at the four wheels: sin(k theta) by the Chebyshev recurrence.
-    for j in range(N_WHEELS):
-        theta = data.rail_wavenumber * data.wheel_x[step, j]
-        two_cos = 2.0 * math.cos(theta)
-        s_prev = 0.0
-        s_curr = math.sin(theta)
-        for k in range(n_rail):
-            sin_table[j, k] = data.rail_scale * s_curr
-            s_next = two_cos * s_curr - s_prev
-            s_prev = s_curr
-            s_curr = s_next
+    _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
 
     # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
     # single member, rows of the batch accumulated (contiguous) otherwise.
@@ -506,15 +519,19 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
             work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
     # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
     # for the slab-side products.
-    for q in range(n_slabs_modes):
-        w2 = data.slab_omega2[q % n_slab_modes]
-        col = (q // n_slab_modes) * n_batch
-        slab_pad_m = slab_pad[q % n_slab_modes]
-        slab_ca_m = slab_ca[q % n_slab_modes]
-        for b in range(n_batch):
-            a_slab[q, b] = -w2 * q_slab[q, b]
-            slab_pad_m[col + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
-            slab_ca_m[col + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
+    # (Loops over slab and mode, not divisions of the DOF index: an integer division costs
+    # more than the rest of the loop body.)
+    for j in range(n_slabs_modes // n_slab_modes):
+        col = j * n_batch
+        for m in range(n_slab_modes):
+            q = j * n_slab_modes + m
+            w2 = data.slab_omega2[m]
+            slab_pad_m = slab_pad[m]
+            slab_ca_m = slab_ca[m]
+            for b in range(n_batch):
+                a_slab[q, b] = -w2 * q_slab[q, b]
+                slab_pad_m[col + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+                slab_ca_m[col + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     for k in range(n_support):
         w2 = data.support_omega2[k]
         dk = data.support_damping[k]
@@ -563,23 +580,26 @@ def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, b
     nm = slab_modal.shape[0]
     if blocks.exact:
         per = blocks.shapes.shape[0]
+        n_slabs = a_slab.shape[0] // nm
         _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
-        for i in range(points.shape[0]):
-            j = i // per
-            blk = scratch[i - j * per]
+        for j in range(n_slabs):
             col = j * n_batch
-            for b in range(n_batch):
-                f = sign * (points[i, b] - blk[col + b])
-                if kept:
-                    f *= keep[i, b]
-                points[i, b] = f
-                blk[col + b] = f
+            for p in range(per):
+                i = j * per + p
+                blk = scratch[p]
+                for b in range(n_batch):
+                    f = sign * (points[i, b] - blk[col + b])
+                    if kept:
+                        f *= keep[i, b]
+                    points[i, b] = f
+                    blk[col + b] = f
         _matmul(blocks.shapes_t, scratch, slab_modal)  # P^T F, slab by slab
-        for q in range(a_slab.shape[0]):
-            row = slab_modal[q % nm]
-            col = (q // nm) * n_batch
-            for b in range(n_batch):
-                a_slab[q, b] += sign * row[col + b]
+        for j in range(n_slabs):
+            col = j * n_batch
+            for m in range(nm):
+                row = slab_modal[m]
+                for b in range(n_batch):
+                    a_slab[j * nm + m, b] += sign * row[col + b]
         return
     for i in range(points.shape[0]):
         s0 = point_slab[i] * nm
