@@ -349,7 +349,8 @@ class CoupledModel:
             self.layout.i_rail, self.layout.i_slab, self.layout.i_support
         )
         self._data = self._kernel_data()
-        self.omega_max, self.stability_ratio = self.stability()
+        # (the stability of a configured mode count was found when it was checked)
+        self.omega_max, self.stability_ratio = self._checked_stability or self.stability()
         if not self.stability_ratio < self.STABILITY_MARGIN:
             raise ModelError(
                 f"integration.sampling_rate: h*omega_max = "
@@ -518,12 +519,13 @@ class CoupledModel:
     def _choose_rail_modes(self) -> None:
         """The configured rail mode count (refused if unstable), or the most that are stable."""
         requested = self.params.rail_modes
+        self._checked_stability = None
         if requested is None:
             n_rail = self.max_stable_rail_modes()
         else:
             n_rail = int(requested)
             self._set_rail_modes(n_rail)
-            omega, ratio = self.stability()
+            omega, ratio = self._checked_stability = self.stability()
             if not ratio < self.STABILITY_MARGIN:
                 allowed = self.max_stable_rail_modes()
                 raise ModelError(
