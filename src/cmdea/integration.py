@@ -518,20 +518,16 @@ def accelerations(X, V, A, contact, step, keep, data, work):  # pragma: no cover
             a_rail[k, b] = f
             work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
     # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
-    # for the slab-side products.
-    # (Loops over slab and mode, not divisions of the DOF index: an integer division costs
-    # more than the rest of the loop body.)
+    # for the slab-side products; loops over slab and mode, since an integer division of the
+    # DOF index costs more than the rest of the loop body.
     for j in range(n_slabs_modes // n_slab_modes):
-        col = j * n_batch
         for m in range(n_slab_modes):
             q = j * n_slab_modes + m
             w2 = data.slab_omega2[m]
-            slab_pad_m = slab_pad[m]
-            slab_ca_m = slab_ca[m]
             for b in range(n_batch):
                 a_slab[q, b] = -w2 * q_slab[q, b]
-                slab_pad_m[col + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
-                slab_ca_m[col + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
+                slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+                slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     for k in range(n_support):
         w2 = data.support_omega2[k]
         dk = data.support_damping[k]

@@ -343,14 +343,14 @@ class CoupledModel:
         self._vehicle()
         self._discretise_track()
         self._apply_scatter(scatter or TrackScatter())
-        self._choose_rail_modes()
+        checked_stability = self._choose_rail_modes()
         self.n_dof = self.layout.n_dof
         self.i_rail, self.i_slab, self.i_support = (
             self.layout.i_rail, self.layout.i_slab, self.layout.i_support
         )
         self._data = self._kernel_data()
-        # (the stability of a configured mode count was found when it was checked)
-        self.omega_max, self.stability_ratio = self._checked_stability or self.stability()
+        # (a configured mode count's stability was found when it was checked)
+        self.omega_max, self.stability_ratio = checked_stability or self.stability()
         if not self.stability_ratio < self.STABILITY_MARGIN:
             raise ModelError(
                 f"integration.sampling_rate: h*omega_max = "
@@ -516,16 +516,17 @@ class CoupledModel:
             self.geometry.length, kh, self.params.vehicle.wheelset_mass, self.h,
         )
 
-    def _choose_rail_modes(self) -> None:
-        """The configured rail mode count (refused if unstable), or the most that are stable."""
+    def _choose_rail_modes(self) -> tuple[float, float] | None:
+        """The configured rail mode count (refused if unstable), or the most that are stable;
+        returns the coupled model's stability where it had to be found (a configured count)."""
         requested = self.params.rail_modes
-        self._checked_stability = None
+        checked = None
         if requested is None:
-            n_rail = self.max_stable_rail_modes()
+            self._set_rail_modes(self.max_stable_rail_modes())
         else:
             n_rail = int(requested)
             self._set_rail_modes(n_rail)
-            omega, ratio = self._checked_stability = self.stability()
+            omega, ratio = checked = self.stability()
             if not ratio < self.STABILITY_MARGIN:
                 allowed = self.max_stable_rail_modes()
                 raise ModelError(
@@ -534,7 +535,7 @@ class CoupledModel:
                     f"{self.STABILITY_MARGIN}); "
                     f"at most {allowed} are stable with h = {self.h:g} s"
                 )
-        self._set_rail_modes(n_rail)
+        return checked
 
     def _set_rail_modes(self, n_rail: int) -> None:
         self.n_rail = n_rail
