@@ -25,7 +25,7 @@ import cmdea.integration
 from cmdea.model import _dof_major
 from cmdea_bench import _model
 
-_NO_FORCES = "        accelerations(X, V, A, contact, step, keep, data, work)\n"
+_NO_FORCES = "        accelerations(X, V, A, contact, step, keep, data, members, work)\n"
 _SPLIT_DOC = '    """{} by the split\'s half-size products when it is exact."""\n'
 _TO_POINTS = _SPLIT_DOC.format("points = shapes @ modal,")
 _TO_MODES = _SPLIT_DOC.format("modal = shapes_t @ points,")
@@ -73,7 +73,7 @@ def _time(kernel, model, n_batch: int, repeat: int) -> float:
         work = kernel.make_work(model._data, model.geometry.slabs, n_batch)
         t0 = time.process_time()
         kernel.zhai_run(X, V, A, A_prev, contact, True, 0, n, model.h, 0.5, 0.5, 1, *out, keep,
-                        model._data, work)
+                        model._data, kernel.same_members(model._data, n_batch), work)
         best = min(best, time.process_time() - t0)
     return best / n_batch
 

@@ -3,13 +3,15 @@ signal (the fits are tested in test_robust.py)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from cmdea.calibration import Calibration, Nuisance, apply_factors, nuisances_from_config
 from cmdea.config import ConfigError, estimation_options, load_config
 from cmdea.irregularity import sample_profile
-from cmdea.model import CoupledModel
+from cmdea.model import CoupledModel, ModelError, simulate_models
 
 PADS_BODY = (
     Nuisance("rail_pad.stiffness", 0.6, 1.5, 1e-3, "-"),
@@ -67,3 +69,40 @@ def test_configured_nuisances(short_params):
     bad = load_config(overrides={"estimation": {"calibrate": {"value": speed}}})
     with pytest.raises(ConfigError, match="estimation.calibrate.speed: needs lower and upper"):
         estimation_options(bad)
+
+
+def test_nuisance_steps_as_one_batch_equal_their_own_simulations(short_params):
+    """Self-consistency: the shifted models of every default nuisance (pads, mortar, primary
+    suspension, car body, speed, offset) run as members of one batch give each model's own
+    simulation to round-off, and so the forward-difference Jacobian of separate passes."""
+    x, z = sample_profile("china", short_params.geometry.length,
+                          short_params.irregularity_spacing, np.random.default_rng(7))
+    cal = Calibration(short_params, 300.0, x, z)
+    damage = np.zeros(short_params.geometry.n_units)
+    damage[3] = 0.6
+    theta = cal.nominal_values() + np.array([0.1, -0.05, 0.05, 0.2, 0.01, 0.3])
+    models = [cal.model(theta), cal.model(cal.nominal_values())]
+    together = simulate_models(models, damage, cal.n_samples - 1)
+    for model, signal in zip(models, together, strict=True):
+        own = model.simulate(damage[None, :]).wheel_acceleration[0, : cal.n_samples]
+        np.testing.assert_allclose(signal, own, rtol=0, atol=1e-11 * np.abs(own).max())
+    assert np.abs(together[0] - together[1]).max() > 1e-3 * np.abs(together[1]).max()
+
+    base, jac = cal.nuisance_jacobian(theta, damage)
+    upper = cal.bounds()[1]
+    for k, nuisance in enumerate(cal.nuisances):
+        h = nuisance.step if theta[k] + nuisance.step <= upper[k] else -nuisance.step
+        shifted = theta.copy()
+        shifted[k] += h
+        column = (cal.signals(shifted, damage)[0][0] - base) / h
+        np.testing.assert_allclose(jac[:, k], column, rtol=0,
+                                   atol=1e-6 * np.abs(column).max())
+
+
+def test_models_of_other_track_modes_do_not_share_a_batch(rough_model):
+    """Models that differ in more than the member parameters (here the rail mode count) are
+    refused with a message naming what differs."""
+    fewer = dataclasses.replace(rough_model.params, rail_modes=rough_model.n_rail - 10)
+    other = CoupledModel(fewer, 300.0, rough_model.irregularity_x, rough_model.irregularity_z)
+    with pytest.raises(ModelError, match="differ in rail_omega2"):
+        simulate_models([rough_model, other], np.zeros(rough_model.geometry.n_units), 10)

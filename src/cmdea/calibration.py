@@ -9,8 +9,8 @@ then jointly with the degrees.
 
 A :class:`Calibration` builds the coupled model for any set of nuisance values (the nominal
 parameters with the factors applied) and gives the wheel acceleration's derivatives with
-respect to the nuisances by forward differences, one simulation per nuisance (the factors are
-scalars of the model, so they cannot share a batch with each other).
+respect to the nuisances by forward differences: the shifted models, one per nuisance, run
+as the members of one batch (:func:`cmdea.model.simulate_models`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cmdea.model import CoupledModel, ModelError, ModelParameters, SimulationState
+from cmdea.model import CoupledModel, ModelError, ModelParameters, SimulationState, simulate_models
 
 
 @dataclass(frozen=True)
@@ -206,11 +206,11 @@ class Calibration:
         theta = np.asarray(theta, dtype=float)
         if base is None:
             base = self.signals(theta, damage, n_samples=n_samples)[0][0]
-        jac = np.empty((base.size, theta.size))
         upper = self.bounds()[1]
-        for k, nuisance in enumerate(self.nuisances):
-            h = nuisance.step if theta[k] + nuisance.step <= upper[k] else -nuisance.step
-            shifted = theta.copy()
-            shifted[k] += h
-            jac[:, k] = (self.signals(shifted, damage, n_samples=base.size)[0][0] - base) / h
-        return base, jac
+        steps = np.array([n.step if theta[k] + n.step <= upper[k] else -n.step
+                          for k, n in enumerate(self.nuisances)])
+        shifted = theta[None, :] + np.diag(steps)
+        # Every shifted model is a member of one batch (its own pads, mortar, vehicle, wheels
+        # and profile, the same track modes): one pass instead of one per nuisance.
+        acc = simulate_models([self.model(t) for t in shifted], damage, base.size - 1)
+        return base, ((acc - base[None, :]) / steps[:, None]).T

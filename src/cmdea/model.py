@@ -7,7 +7,7 @@ then simulates any batch of CA mortar damage vectors, from static equilibrium or
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -748,6 +748,9 @@ class CoupledModel:
     def _work(self, n_batch: int) -> KernelWork:
         return integration.make_work(self._data, self.geometry.slabs, n_batch)
 
+    def _members(self, n_batch: int) -> integration.Members:
+        return integration.same_members(self._data, n_batch)
+
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
         X, V = _dof_major(state.X), _dof_major(state.V)
@@ -755,7 +758,7 @@ class CoupledModel:
         contact_t = np.zeros((N_WHEELSETS, state.batch_size))
         integration.accelerations(
             X, V, A, contact_t, state.step, _dof_major(keep), self._data,
-            self._work(state.batch_size),
+            self._members(state.batch_size), self._work(state.batch_size),
         )
         state.A[:] = A.T
         state.contact[:] = contact_t.T
@@ -773,7 +776,7 @@ class CoupledModel:
             keep = np.repeat(keep, n_batch, axis=0)
         integration.accelerations(
             X2, V2, A, np.zeros((N_WHEELSETS, n_batch)), step, _dof_major(keep), self._data,
-            self._work(n_batch),
+            self._members(n_batch), self._work(n_batch),
         )
         return A.T.copy()
 
@@ -787,7 +790,7 @@ class CoupledModel:
         """
         n = self.n_dof
         keep = _dof_major(self._keep(damage)[:1])
-        work = self._work(1)
+        work, members = self._work(1), self._members(1)
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             x_w = (self.front_start + self.speed * t - self.wheel_lags)[None, :]
@@ -796,7 +799,8 @@ class CoupledModel:
             X = y[:n].reshape(n, 1).copy()
             V = y[n:].reshape(n, 1).copy()
             A = np.zeros((n, 1))
-            integration.accelerations(X, V, A, np.zeros((N_WHEELSETS, 1)), 0, keep, data, work)
+            integration.accelerations(X, V, A, np.zeros((N_WHEELSETS, 1)), 0, keep, data,
+                                      members, work)
             return np.concatenate([y[n:], A[:, 0]])
 
         return rhs
@@ -854,8 +858,10 @@ class CoupledModel:
             raise ModelError("state: a state must sit on an output sample")
         return state, keep
 
-    def _run(self, state: SimulationState, keep: np.ndarray, n_samples: int):
-        """Advance ``state`` (in place) by n_samples; (wheel acc, contact, vehicle) recorded."""
+    def _run(self, state: SimulationState, keep: np.ndarray, n_samples: int,
+             members: integration.Members | None = None):
+        """Advance ``state`` (in place) by n_samples; (wheel acc, contact, vehicle) recorded.
+        ``members``: each member's own parameters (default: this model's for all)."""
         n_batch = keep.shape[0]
         acc = np.zeros((n_samples, n_batch))
         force = np.zeros((n_samples, n_batch, N_WHEELSETS))
@@ -867,7 +873,10 @@ class CoupledModel:
         first = integration.zhai_run(
             X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps,
             self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
-            _dof_major(keep), self._data, self._work(n_batch),
+            _dof_major(keep), self._data,
+            self._members(n_batch) if members is None else members,
+            integration.make_work(self._data, self.geometry.slabs, n_batch,
+                                  own_wheels=members is not None and members.own_wheels),
         )
         state.X, state.V, state.A, state.A_prev = (
             X.T.copy(),
@@ -879,3 +888,37 @@ class CoupledModel:
         state.step += n_steps
         state.first_step = bool(first) and n_steps == 0
         return acc.T, force.transpose(1, 0, 2), vehicle_x.transpose(1, 0, 2)
+
+
+def simulate_models(models: Sequence[CoupledModel], damage: np.ndarray,
+                    n_samples: int) -> np.ndarray:
+    """Wheel acceleration (models x n_samples + 1, the starting sample first) of one damage
+    vector in each of several models of the same track, as one batch from static equilibrium.
+
+    The models may differ in what :class:`integration.Members` carries per member (pad and
+    mortar values, the vehicle, the wheel positions and the profile under them: a
+    calibration's nuisance steps) and must share the track's modes and discretisation and
+    the sampling; each starts from its own static equilibrium. The same signals as each
+    model's ``simulate`` to round-off (batched products).
+    """
+    first = models[0]
+    if any(m.record_every != first.record_every or m.h != first.h for m in models):
+        raise ModelError("simulate_models: the models need the same time step and sampling")
+    n_samples = int(n_samples)
+    if n_samples < 0 or any(n_samples > m.n_samples - 1 for m in models):
+        raise ModelError(f"n_samples: {n_samples} is outside what every model has")
+    try:
+        members = integration.stacked_members([m._data for m in models],
+                                              n_samples * first.record_every + 1)
+    except ValueError as exc:
+        raise ModelError(str(exc)) from None
+    damage = np.atleast_2d(np.asarray(damage, dtype=float))[:1]
+    starts = [m.static_state(damage) for m in models]
+    state = SimulationState(
+        *(np.concatenate([getattr(s, f) for s in starts]) for f in ("X", "V", "A", "A_prev")),
+        0, True, np.concatenate([s.contact for s in starts]),
+    )
+    first_sample = state.A[:, FIRST_WHEELSET_DOF].copy()
+    keep = np.repeat(first._keep(damage), len(models), axis=0)
+    acc, _, _ = first._run(state, keep, n_samples, members)
+    return np.concatenate([first_sample[:, None], acc], axis=1)
