@@ -73,7 +73,7 @@ def _time(kernel, model, n_batch: int, repeat: int) -> float:
         work = kernel.make_work(model._data, model.geometry.slabs, n_batch)
         t0 = time.process_time()
         kernel.zhai_run(X, V, A, A_prev, contact, True, 0, n, model.h, 0.5, 0.5, 1, *out, keep,
-                        model._data, kernel.same_members(model._data, n_batch), work)
+                        model._data, kernel.shared_members(), work)
         best = min(best, time.process_time() - t0)
     return best / n_batch
 

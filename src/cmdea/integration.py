@@ -232,9 +232,8 @@ class KernelWork(NamedTuple):
     support_split: SplitWork
 
 
-def make_work(data: KernelData, n_slabs: int, n_batch: int,
-              own_wheels: bool = False) -> KernelWork:
-    """Scratch arrays for ``n_batch`` members (zeros); ``own_wheels``: members with wheels of
+def make_work(data: KernelData, n_slabs: int, n_batch: int, own: bool = False) -> KernelWork:
+    """Scratch arrays for ``n_batch`` members (zeros); ``own``: members that are models of
     their own (:class:`Members`), each with its own sine table."""
     nm = data.n_slab_modes
     n_rail = data.rail_omega2.size
@@ -246,7 +245,7 @@ def make_work(data: KernelData, n_slabs: int, n_batch: int,
         return np.zeros((n if needed else 0, n_batch))
 
     return KernelWork(
-        np.zeros((n_batch if own_wheels else 1, N_WHEELS, n_rail)),
+        np.zeros((n_batch if own else 1, N_WHEELS, n_rail)),
         np.zeros((n_rail, n_batch)),
         np.zeros((n_pads, n_batch)),
         np.zeros((n_support, n_batch)),
@@ -267,15 +266,16 @@ def make_work(data: KernelData, n_slabs: int, n_batch: int,
 class Members(NamedTuple):
     """The model parameters of each member of a batch (batch-minor, SI units).
 
-    The members of a batch usually share one model (:func:`same_members`: its values
-    repeated); for the forward differences of a calibration each member is a model of its own
-    (:func:`stacked_members`): other pad, mortar or suspension values, another car body, other
-    wheel positions (speed) or profile under the wheels (offset), on the same track modes.
+    The members of a batch usually share one model (:func:`shared_members`: ``own`` False, the
+    arrays empty, the kernel reads the model's :class:`KernelData`); for the forward
+    differences of a calibration each member is a model of its own (:func:`stacked_members`):
+    other pad, mortar or suspension values, another car body, other wheel positions (speed)
+    or profile under the wheels (offset), on the same track modes.
     """
 
-    own_wheels: bool  # each member its own wheel positions and profile (else the model's)
-    wheel_x: np.ndarray  # (steps, batch, 4), or (0, 0, 4) when not own_wheels
-    irregularity: np.ndarray  # (steps, batch, 4) likewise
+    own: bool  # each member a model of its own (these arrays), else the model's for all
+    wheel_x: np.ndarray  # (steps, batch, 4) position of each member's wheels, m
+    irregularity: np.ndarray  # (steps, batch, 4) profile under them, m
     pad_stiffness: np.ndarray  # (batch,) N/m of every pad (uniform pads)
     pad_damping: np.ndarray  # (batch,) N s/m
     ca_stiffness: np.ndarray  # (batch,) N/m of one mortar point (uniform mortar)
@@ -286,26 +286,14 @@ class Members(NamedTuple):
     vehicle_gravity: np.ndarray  # (10, batch)
 
 
-def _vehicle_members(datas: list[KernelData]) -> dict[str, np.ndarray]:
-    return {
-        "vehicle_mass": np.stack([d.vehicle_mass for d in datas], axis=-1),
-        "vehicle_k": np.stack([d.vehicle_k for d in datas], axis=-1),
-        "vehicle_c": np.stack([d.vehicle_c for d in datas], axis=-1),
-        "vehicle_gravity": np.stack([d.vehicle_gravity for d in datas], axis=-1),
-    }
-
-
-def same_members(data: KernelData, n_batch: int) -> Members:
-    """``n_batch`` members of the one model ``data``."""
-    def rep(value: float) -> np.ndarray:
-        return np.full(n_batch, value)
-
+def shared_members() -> Members:
+    """Members that all are the kernel's model (no per-member arrays)."""
+    empty = np.zeros(0)
     return Members(
-        own_wheels=False, wheel_x=np.zeros((0, 0, N_WHEELS)),
-        irregularity=np.zeros((0, 0, N_WHEELS)),
-        pad_stiffness=rep(data.pad_stiffness), pad_damping=rep(data.pad_damping),
-        ca_stiffness=rep(data.ca_stiffness), ca_damping=rep(data.ca_damping),
-        **_vehicle_members([data] * n_batch),
+        own=False, wheel_x=np.zeros((0, 0, N_WHEELS)), irregularity=np.zeros((0, 0, N_WHEELS)),
+        pad_stiffness=empty, pad_damping=empty, ca_stiffness=empty, ca_damping=empty,
+        vehicle_mass=np.zeros((0, 0)), vehicle_k=np.zeros((0, 0, 0)),
+        vehicle_c=np.zeros((0, 0, 0)), vehicle_gravity=np.zeros((0, 0)),
     )
 
 
@@ -338,12 +326,15 @@ def stacked_members(datas: list[KernelData], n_steps: int) -> Members:
                                              axis=1))
 
     return Members(
-        own_wheels=True, wheel_x=members("wheel_x"), irregularity=members("irregularity"),
+        own=True, wheel_x=members("wheel_x"), irregularity=members("irregularity"),
         pad_stiffness=np.array([d.pad_stiffness for d in datas]),
         pad_damping=np.array([d.pad_damping for d in datas]),
         ca_stiffness=np.array([d.ca_stiffness for d in datas]),
         ca_damping=np.array([d.ca_damping for d in datas]),
-        **_vehicle_members(datas),
+        vehicle_mass=np.stack([d.vehicle_mass for d in datas], axis=-1),
+        vehicle_k=np.stack([d.vehicle_k for d in datas], axis=-1),
+        vehicle_c=np.stack([d.vehicle_c for d in datas], axis=-1),
+        vehicle_gravity=np.stack([d.vehicle_gravity for d in datas], axis=-1),
     )
 
 
@@ -509,64 +500,54 @@ def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - co
 
 
 @njit(cache=True, fastmath=True, nogil=True)
-def _contact(X, q_rail, contact, step, own_wheels, data, members, sin_table):  # pragma: no cover
-    """Hertz contact forces (4 x batch), loss of contact allowed. The rail under each wheel:
-    a dot product for a single member or members with wheels of their own, rows of the batch
-    accumulated (contiguous) otherwise."""
+def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: no cover
+    """Contact, vehicle and free modal terms of members that are models of their own
+    (:func:`stacked_members`): each its own wheels, profile, vehicle, pads and mortar. The
+    shared-model path of :func:`accelerations` keeps its scalar loops (arrays there cost 10 %
+    of a pass)."""
     n_batch = X.shape[1]
-    n_rail = q_rail.shape[0]
-    for j in range(N_WHEELS):
-        row = contact[j]
-        if n_batch == 1 or own_wheels:
-            for b in range(n_batch):
-                s = b if own_wheels else 0
-                w_rail = 0.0
-                for k in range(n_rail):
-                    w_rail += sin_table[s, j, k] * q_rail[k, b]
-                row[b] = w_rail
-        else:
-            row[:] = 0.0
+    n_rail = data.rail_omega2.shape[0]
+    n_support = data.support_omega2.shape[0]
+    nm = data.n_slab_modes
+    n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
+    i_slab = N_VEHICLE + n_rail
+    i_support = i_slab + n_slabs_modes
+    sin_table = work.sin_table
+    pad_k, pad_c = members.pad_stiffness, members.pad_damping
+    ca_k, ca_c = members.ca_stiffness, members.ca_damping
+    for b in range(n_batch):
+        _sine_table(members.wheel_x[step, b], data.rail_wavenumber, data.rail_scale,
+                    sin_table[b])
+        for j in range(N_WHEELS):
+            w_rail = 0.0
             for k in range(n_rail):
-                s = sin_table[0, j, k]
-                q_k = q_rail[k]
-                for b in range(n_batch):
-                    row[b] += s * q_k[b]
-        for b in range(n_batch):
-            z0 = members.irregularity[step, b, j] if own_wheels else data.irregularity[step, j]
-            dz = X[W0 + j, b] - row[b] - z0
-            row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
-
-
-@njit(cache=True, fastmath=True, nogil=True)
-def _vehicle(X, V, A, contact, members):  # pragma: no cover - compiled
-    """Vehicle accelerations: gravity, suspension, two wheel loads per wheelset (for a batch,
-    rows of it accumulated, contiguous)."""
-    n_batch = X.shape[1]
-    mass = members.vehicle_mass
-    vk = members.vehicle_k
-    vc = members.vehicle_c
-    gravity = members.vehicle_gravity
-    for i in range(N_VEHICLE):
-        if n_batch == 1:
-            f = gravity[i, 0]
+                w_rail += sin_table[b, j, k] * X[N_VEHICLE + k, b]
+            dz = X[W0 + j, b] - w_rail - members.irregularity[step, b, j]
+            contact[j, b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
+        for i in range(N_VEHICLE):
+            f = members.vehicle_gravity[i, b]
             for m in range(N_VEHICLE):
-                f -= vk[i, m, 0] * X[m, 0] + vc[i, m, 0] * V[m, 0]
-            A[i, 0] = f
-        else:
-            row = A[i]
-            row[:] = gravity[i]
-            for m in range(N_VEHICLE):
-                k_im = vk[i, m]
-                c_im = vc[i, m]
-                x_m = X[m]
-                v_m = V[m]
-                for b in range(n_batch):
-                    row[b] -= k_im[b] * x_m[b] + c_im[b] * v_m[b]
-        for b in range(n_batch):
-            f = A[i, b]
+                f -= members.vehicle_k[i, m, b] * X[m, b] + members.vehicle_c[i, m, b] * V[m, b]
             if i >= W0:
                 f -= 2.0 * contact[i - W0, b]
-            A[i, b] = f / mass[i, b]
+            A[i, b] = f / members.vehicle_mass[i, b]
+        for k in range(n_rail):
+            q = N_VEHICLE + k
+            f = -data.rail_omega2[k] * X[q, b]
+            for j in range(N_WHEELS):
+                f += contact[j, b] * sin_table[b, j, k]
+            A[q, b] = f
+            work.rail[k, b] = pad_k[b] * X[q, b] + pad_c[b] * V[q, b]
+        for j in range(n_slabs_modes // nm):
+            for m in range(nm):
+                q = i_slab + j * nm + m
+                A[q, b] = -data.slab_omega2[m] * X[q, b]
+                work.slab_pad[m, j * n_batch + b] = pad_k[b] * X[q, b] + pad_c[b] * V[q, b]
+                work.slab_ca[m, j * n_batch + b] = ca_k[b] * X[q, b] + ca_c[b] * V[q, b]
+        for k in range(n_support):
+            q = i_support + k
+            A[q, b] = -data.support_omega2[k] * X[q, b] - data.support_damping[k] * V[q, b]
+            work.support[k, b] = ca_k[b] * X[q, b] + ca_c[b] * V[q, b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -584,11 +565,10 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     n_support = data.support_omega2.shape[0]
     n_slab_modes = data.n_slab_modes
     n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
-    own_wheels = members.own_wheels
-    pad_k = members.pad_stiffness
-    pad_c = members.pad_damping
-    ca_k = members.ca_stiffness
-    ca_c = members.ca_damping
+    pad_k = data.pad_stiffness
+    pad_c = data.pad_damping
+    ca_k = data.ca_stiffness
+    ca_c = data.ca_damping
     sin_table = work.sin_table
     work_rail = work.rail
     work_pad = work.pad
@@ -596,6 +576,10 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     work_ca = work.ca
     slab_pad = work.slab_pad
     slab_ca = work.slab_ca
+    vehicle_mass = data.vehicle_mass
+    vehicle_k = data.vehicle_k
+    vehicle_c = data.vehicle_c
+    vehicle_gravity = data.vehicle_gravity
     pad_slab = data.pad_slab
     pad_slab_shapes = data.pad_slab_shapes
     ca_slab = data.ca_slab
@@ -613,50 +597,81 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     v_sup = V[i_support:]
     a_sup = A[i_support:]
 
-    if own_wheels:
-        for b in range(n_batch):
-            _sine_table(members.wheel_x[step, b], data.rail_wavenumber, data.rail_scale,
-                        sin_table[b])
+    if members.own:
+        _own_member_terms(X, V, A, contact, step, data, members, work)
     else:
         _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table[0])
-    _contact(X, q_rail, contact, step, own_wheels, data, members, sin_table)
-    _vehicle(X, V, A, contact, members)
 
-    # Free modal terms, and the wheel loads on the rail (a loop of its own for members with
-    # wheels of their own, so that the shared one keeps its vectorised form).
-    for k in range(n_rail):
-        w2 = data.rail_omega2[k]
-        if own_wheels:
+        # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
+        # single member, rows of the batch accumulated (contiguous) otherwise.
+        for j in range(N_WHEELS):
+            row = contact[j]
+            if n_batch == 1:
+                w_rail = 0.0
+                for k in range(n_rail):
+                    w_rail += sin_table[0, j, k] * q_rail[k, 0]
+                row[0] = w_rail
+            else:
+                row[:] = 0.0
+                for k in range(n_rail):
+                    s = sin_table[0, j, k]
+                    q_k = q_rail[k]
+                    for b in range(n_batch):
+                        row[b] += s * q_k[b]
             for b in range(n_batch):
-                f = -w2 * q_rail[k, b]
-                for j in range(N_WHEELS):
-                    f += contact[j, b] * sin_table[b, j, k]
-                a_rail[k, b] = f
-        else:
+                dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
+                row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
+
+        # Vehicle: gravity, suspension, two wheel loads per wheelset (for a batch, rows of it
+        # accumulated, contiguous).
+        for i in range(N_VEHICLE):
+            if n_batch == 1:
+                f = vehicle_gravity[i]
+                for m in range(N_VEHICLE):
+                    f -= vehicle_k[i, m] * X[m, 0] + vehicle_c[i, m] * V[m, 0]
+                A[i, 0] = f
+            else:
+                row = A[i]
+                row[:] = vehicle_gravity[i]
+                for m in range(N_VEHICLE):
+                    k_im = vehicle_k[i, m]
+                    c_im = vehicle_c[i, m]
+                    x_m = X[m]
+                    v_m = V[m]
+                    for b in range(n_batch):
+                        row[b] -= k_im * x_m[b] + c_im * v_m[b]
+            for b in range(n_batch):
+                f = A[i, b]
+                if i >= W0:
+                    f -= 2.0 * contact[i - W0, b]
+                A[i, b] = f / vehicle_mass[i]
+
+        # Free modal terms, and the wheel loads on the rail.
+        for k in range(n_rail):
+            w2 = data.rail_omega2[k]
             for b in range(n_batch):
                 f = -w2 * q_rail[k, b]
                 for j in range(N_WHEELS):
                     f += contact[j, b] * sin_table[0, j, k]
                 a_rail[k, b] = f
-        for b in range(n_batch):
-            work_rail[k, b] = pad_k[b] * q_rail[k, b] + pad_c[b] * v_rail[k, b]
-    # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
-    # for the slab-side products; loops over slab and mode, since an integer division of the
-    # DOF index costs more than the rest of the loop body.
-    for j in range(n_slabs_modes // n_slab_modes):
-        for m in range(n_slab_modes):
-            q = j * n_slab_modes + m
-            w2 = data.slab_omega2[m]
+                work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
+        # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
+        # for the slab-side products; loops over slab and mode, since an integer division of the
+        # DOF index costs more than the rest of the loop body.
+        for j in range(n_slabs_modes // n_slab_modes):
+            for m in range(n_slab_modes):
+                q = j * n_slab_modes + m
+                w2 = data.slab_omega2[m]
+                for b in range(n_batch):
+                    a_slab[q, b] = -w2 * q_slab[q, b]
+                    slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+                    slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
+        for k in range(n_support):
+            w2 = data.support_omega2[k]
+            dk = data.support_damping[k]
             for b in range(n_batch):
-                a_slab[q, b] = -w2 * q_slab[q, b]
-                slab_pad[m, j * n_batch + b] = pad_k[b] * q_slab[q, b] + pad_c[b] * v_slab[q, b]
-                slab_ca[m, j * n_batch + b] = ca_k[b] * q_slab[q, b] + ca_c[b] * v_slab[q, b]
-    for k in range(n_support):
-        w2 = data.support_omega2[k]
-        dk = data.support_damping[k]
-        for b in range(n_batch):
-            a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
-            work_support[k, b] = ca_k[b] * q_sup[k, b] + ca_c[b] * v_sup[k, b]
+                a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
+                work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
 
     # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab). Uniform pads
     # form k q + c v in modal space (one product); pads of their own need the general path.

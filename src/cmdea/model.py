@@ -748,8 +748,6 @@ class CoupledModel:
     def _work(self, n_batch: int) -> KernelWork:
         return integration.make_work(self._data, self.geometry.slabs, n_batch)
 
-    def _members(self, n_batch: int) -> integration.Members:
-        return integration.same_members(self._data, n_batch)
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
@@ -758,7 +756,7 @@ class CoupledModel:
         contact_t = np.zeros((N_WHEELSETS, state.batch_size))
         integration.accelerations(
             X, V, A, contact_t, state.step, _dof_major(keep), self._data,
-            self._members(state.batch_size), self._work(state.batch_size),
+            integration.shared_members(), self._work(state.batch_size),
         )
         state.A[:] = A.T
         state.contact[:] = contact_t.T
@@ -776,7 +774,7 @@ class CoupledModel:
             keep = np.repeat(keep, n_batch, axis=0)
         integration.accelerations(
             X2, V2, A, np.zeros((N_WHEELSETS, n_batch)), step, _dof_major(keep), self._data,
-            self._members(n_batch), self._work(n_batch),
+            integration.shared_members(), self._work(n_batch),
         )
         return A.T.copy()
 
@@ -790,7 +788,7 @@ class CoupledModel:
         """
         n = self.n_dof
         keep = _dof_major(self._keep(damage)[:1])
-        work, members = self._work(1), self._members(1)
+        work, members = self._work(1), integration.shared_members()
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             x_w = (self.front_start + self.speed * t - self.wheel_lags)[None, :]
@@ -874,9 +872,9 @@ class CoupledModel:
             X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps,
             self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
             _dof_major(keep), self._data,
-            self._members(n_batch) if members is None else members,
+            integration.shared_members() if members is None else members,
             integration.make_work(self._data, self.geometry.slabs, n_batch,
-                                  own_wheels=members is not None and members.own_wheels),
+                                  own=members is not None and members.own),
         )
         state.X, state.V, state.A, state.A_prev = (
             X.T.copy(),
