@@ -147,6 +147,7 @@ class Calibration:
                                self.irregularity_x, self.irregularity_z)
             params = dataclasses.replace(params, rail_modes=top.n_rail)
         self.params = params
+        self._last_model: tuple[bytes, CoupledModel] | None = None
         self.nominal = CoupledModel(params, speed_kmh, self.irregularity_x, self.irregularity_z)
         nominal = self.nominal
         speed_upper = max([n.upper for n in self.nuisances if n.name == "speed"] or [1.0])
@@ -165,8 +166,22 @@ class Calibration:
                 np.array([n.upper for n in self.nuisances]))
 
     def model(self, theta: np.ndarray) -> CoupledModel:
-        """The coupled model with nuisance values ``theta`` (in the order of ``names``)."""
-        values = dict(zip(self.names, np.asarray(theta, dtype=float), strict=True))
+        """The coupled model with nuisance values ``theta`` (in the order of ``names``).
+
+        The last one built is kept: an evaluation asks for the model of its values twice
+        (its signals, then the positions of their samples), and a build costs a stability
+        analysis of the whole system.
+        """
+        theta = np.asarray(theta, dtype=float)
+        key = theta.tobytes()
+        if self._last_model is not None and self._last_model[0] == key:
+            return self._last_model[1]
+        model = self._build(theta)
+        self._last_model = (key, model)
+        return model
+
+    def _build(self, theta: np.ndarray) -> CoupledModel:
+        values = dict(zip(self.names, theta, strict=True))
         params = apply_factors(self.params, values)
         speed = self.speed_kmh * values.get("speed", 1.0)
         x = self.irregularity_x + values.get("offset", 0.0)
@@ -212,5 +227,5 @@ class Calibration:
         shifted = theta[None, :] + np.diag(steps)
         # Every shifted model is a member of one batch (its own pads, mortar, vehicle, wheels
         # and profile, the same track modes): one pass instead of one per nuisance.
-        acc = simulate_models([self.model(t) for t in shifted], damage, base.size - 1)
+        acc = simulate_models([self._build(t) for t in shifted], damage, base.size - 1)
         return base, ((acc - base[None, :]) / steps[:, None]).T

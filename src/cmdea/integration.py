@@ -215,7 +215,8 @@ class KernelWork(NamedTuple):
     uniform one.
     """
 
-    sin_table: np.ndarray  # (1 or batch, 4, rail modes) rail mode shapes at the wheels
+    sin_table: np.ndarray  # (4, rail modes) rail mode shapes at the wheels
+    sin_members: np.ndarray  # (4, rail modes, batch) those of members of their own, or empty
     rail: np.ndarray  # (rail modes, batch)
     pad: np.ndarray  # (pads, batch)
     support: np.ndarray  # (support modes, batch)
@@ -245,7 +246,8 @@ def make_work(data: KernelData, n_slabs: int, n_batch: int, own: bool = False) -
         return np.zeros((n if needed else 0, n_batch))
 
     return KernelWork(
-        np.zeros((n_batch if own else 1, N_WHEELS, n_rail)),
+        np.zeros((N_WHEELS, n_rail)),
+        np.zeros((N_WHEELS, n_rail, n_batch) if own else (0, 0, 0)),
         np.zeros((n_rail, n_batch)),
         np.zeros((n_pads, n_batch)),
         np.zeros((n_support, n_batch)),
@@ -502,9 +504,9 @@ def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - co
 @njit(cache=True, fastmath=True, nogil=True)
 def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: no cover
     """Contact, vehicle and free modal terms of members that are models of their own
-    (:func:`stacked_members`): each its own wheels, profile, vehicle, pads and mortar. The
-    shared-model path of :func:`accelerations` keeps its scalar loops (arrays there cost 10 %
-    of a pass)."""
+    (:func:`stacked_members`): each its own wheels, profile, vehicle, pads and mortar; loops
+    with the batch innermost, as the shared path's. That path keeps its scalar loops
+    (per-member arrays there cost 10 % of a pass)."""
     n_batch = X.shape[1]
     n_rail = data.rail_omega2.shape[0]
     n_support = data.support_omega2.shape[0]
@@ -512,41 +514,61 @@ def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: n
     n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
     i_slab = N_VEHICLE + n_rail
     i_support = i_slab + n_slabs_modes
-    sin_table = work.sin_table
+    sines = work.sin_members
     pad_k, pad_c = members.pad_stiffness, members.pad_damping
     ca_k, ca_c = members.ca_stiffness, members.ca_damping
     for b in range(n_batch):
         _sine_table(members.wheel_x[step, b], data.rail_wavenumber, data.rail_scale,
-                    sin_table[b])
-        for j in range(N_WHEELS):
-            w_rail = 0.0
-            for k in range(n_rail):
-                w_rail += sin_table[b, j, k] * X[N_VEHICLE + k, b]
-            dz = X[W0 + j, b] - w_rail - members.irregularity[step, b, j]
-            contact[j, b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
-        for i in range(N_VEHICLE):
-            f = members.vehicle_gravity[i, b]
-            for m in range(N_VEHICLE):
-                f -= members.vehicle_k[i, m, b] * X[m, b] + members.vehicle_c[i, m, b] * V[m, b]
+                    sines[:, :, b])
+    for j in range(N_WHEELS):
+        row = contact[j]
+        row[:] = 0.0
+        for k in range(n_rail):
+            s_k = sines[j, k]
+            q_k = X[N_VEHICLE + k]
+            for b in range(n_batch):
+                row[b] += s_k[b] * q_k[b]
+        for b in range(n_batch):
+            dz = X[W0 + j, b] - row[b] - members.irregularity[step, b, j]
+            row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
+    for i in range(N_VEHICLE):
+        row = A[i]
+        row[:] = members.vehicle_gravity[i]
+        for m in range(N_VEHICLE):
+            k_im = members.vehicle_k[i, m]
+            c_im = members.vehicle_c[i, m]
+            x_m = X[m]
+            v_m = V[m]
+            for b in range(n_batch):
+                row[b] -= k_im[b] * x_m[b] + c_im[b] * v_m[b]
+        for b in range(n_batch):
+            f = row[b]
             if i >= W0:
                 f -= 2.0 * contact[i - W0, b]
-            A[i, b] = f / members.vehicle_mass[i, b]
-        for k in range(n_rail):
-            q = N_VEHICLE + k
-            f = -data.rail_omega2[k] * X[q, b]
+            row[b] = f / members.vehicle_mass[i, b]
+    for k in range(n_rail):
+        q = N_VEHICLE + k
+        w2 = data.rail_omega2[k]
+        for b in range(n_batch):
+            f = -w2 * X[q, b]
             for j in range(N_WHEELS):
-                f += contact[j, b] * sin_table[b, j, k]
+                f += contact[j, b] * sines[j, k, b]
             A[q, b] = f
             work.rail[k, b] = pad_k[b] * X[q, b] + pad_c[b] * V[q, b]
-        for j in range(n_slabs_modes // nm):
-            for m in range(nm):
-                q = i_slab + j * nm + m
-                A[q, b] = -data.slab_omega2[m] * X[q, b]
+    for j in range(n_slabs_modes // nm):
+        for m in range(nm):
+            q = i_slab + j * nm + m
+            w2 = data.slab_omega2[m]
+            for b in range(n_batch):
+                A[q, b] = -w2 * X[q, b]
                 work.slab_pad[m, j * n_batch + b] = pad_k[b] * X[q, b] + pad_c[b] * V[q, b]
                 work.slab_ca[m, j * n_batch + b] = ca_k[b] * X[q, b] + ca_c[b] * V[q, b]
-        for k in range(n_support):
-            q = i_support + k
-            A[q, b] = -data.support_omega2[k] * X[q, b] - data.support_damping[k] * V[q, b]
+    for k in range(n_support):
+        q = i_support + k
+        w2 = data.support_omega2[k]
+        dk = data.support_damping[k]
+        for b in range(n_batch):
+            A[q, b] = -w2 * X[q, b] - dk * V[q, b]
             work.support[k, b] = ca_k[b] * X[q, b] + ca_c[b] * V[q, b]
 
 
@@ -600,7 +622,7 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     if members.own:
         _own_member_terms(X, V, A, contact, step, data, members, work)
     else:
-        _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table[0])
+        _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
 
         # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
         # single member, rows of the batch accumulated (contiguous) otherwise.
@@ -609,12 +631,12 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
             if n_batch == 1:
                 w_rail = 0.0
                 for k in range(n_rail):
-                    w_rail += sin_table[0, j, k] * q_rail[k, 0]
+                    w_rail += sin_table[j, k] * q_rail[k, 0]
                 row[0] = w_rail
             else:
                 row[:] = 0.0
                 for k in range(n_rail):
-                    s = sin_table[0, j, k]
+                    s = sin_table[j, k]
                     q_k = q_rail[k]
                     for b in range(n_batch):
                         row[b] += s * q_k[b]
@@ -652,7 +674,7 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
             for b in range(n_batch):
                 f = -w2 * q_rail[k, b]
                 for j in range(N_WHEELS):
-                    f += contact[j, b] * sin_table[0, j, k]
+                    f += contact[j, b] * sin_table[j, k]
                 a_rail[k, b] = f
                 work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
         # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
