@@ -34,7 +34,8 @@ _SLAB_SIDE = "    n_batch = points.shape[1]\n    nm = slab_modal.shape[0]\n"
 # (name, [(a line of integration.py, what replaces it)]); the difference of two rows is a part
 CUTS = [
     ("Zhai update only (no force evaluation)", [(_NO_FORCES, "")]),
-    ("+ sine table, contact, vehicle", [("    # Free modal terms, and the wheel loads", None)]),
+    ("+ sine table, contact, vehicle", [("    # Free modal terms, and the wheel loads", None),
+                                        ("    # Rail pads: compression force", None)]),
     ("+ free modal terms", [("    # Rail pads: compression force", None)]),
     ("+ rail pads", [("    # CA mortar: compression force", None)]),
     ("+ CA mortar: the whole kernel", []),

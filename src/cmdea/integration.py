@@ -299,6 +299,13 @@ def shared_members() -> Members:
     )
 
 
+# The fields of KernelData that Members carries per member.
+_MEMBER_FIELDS = frozenset({
+    "wheel_x", "irregularity", "pad_stiffness", "pad_damping", "ca_stiffness", "ca_damping",
+    "vehicle_mass", "vehicle_k", "vehicle_c", "vehicle_gravity",
+})
+
+
 def stacked_members(datas: list[KernelData], n_steps: int) -> Members:
     """One member per model of ``datas`` over its first ``n_steps`` time steps.
 
@@ -338,13 +345,6 @@ def stacked_members(datas: list[KernelData], n_steps: int) -> Members:
         vehicle_c=np.stack([d.vehicle_c for d in datas], axis=-1),
         vehicle_gravity=np.stack([d.vehicle_gravity for d in datas], axis=-1),
     )
-
-
-# The fields of KernelData that Members carries per member.
-_MEMBER_FIELDS = frozenset({
-    "wheel_x", "irregularity", "pad_stiffness", "pad_damping", "ca_stiffness", "ca_damping",
-    "vehicle_mass", "vehicle_k", "vehicle_c", "vehicle_gravity",
-})
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -573,6 +573,114 @@ def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: n
 
 
 @njit(cache=True, fastmath=True, nogil=True)
+def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - compiled
+    """Contact, vehicle and free modal terms of members that all are the model ``data``: its
+    scalars in the loops (the twin of :func:`_own_member_terms`, kept apart for speed)."""
+    n_batch = X.shape[1]
+    n_rail = data.rail_omega2.shape[0]
+    n_support = data.support_omega2.shape[0]
+    n_slab_modes = data.n_slab_modes
+    n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
+    pad_k = data.pad_stiffness
+    pad_c = data.pad_damping
+    ca_k = data.ca_stiffness
+    ca_c = data.ca_damping
+    sin_table = work.sin_table
+    work_rail = work.rail
+    work_support = work.support
+    slab_pad = work.slab_pad
+    slab_ca = work.slab_ca
+    vehicle_mass = data.vehicle_mass
+    vehicle_k = data.vehicle_k
+    vehicle_c = data.vehicle_c
+    vehicle_gravity = data.vehicle_gravity
+    i_slab = N_VEHICLE + n_rail
+    i_support = i_slab + n_slabs_modes
+    q_rail = X[N_VEHICLE:i_slab]
+    v_rail = V[N_VEHICLE:i_slab]
+    a_rail = A[N_VEHICLE:i_slab]
+    q_slab = X[i_slab:i_support]
+    v_slab = V[i_slab:i_support]
+    a_slab = A[i_slab:i_support]
+    q_sup = X[i_support:]
+    v_sup = V[i_support:]
+    a_sup = A[i_support:]
+
+    _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
+
+    # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
+    # single member, rows of the batch accumulated (contiguous) otherwise.
+    for j in range(N_WHEELS):
+        row = contact[j]
+        if n_batch == 1:
+            w_rail = 0.0
+            for k in range(n_rail):
+                w_rail += sin_table[j, k] * q_rail[k, 0]
+            row[0] = w_rail
+        else:
+            row[:] = 0.0
+            for k in range(n_rail):
+                s = sin_table[j, k]
+                q_k = q_rail[k]
+                for b in range(n_batch):
+                    row[b] += s * q_k[b]
+        for b in range(n_batch):
+            dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
+            row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
+
+    # Vehicle: gravity, suspension, two wheel loads per wheelset (for a batch, rows of it
+    # accumulated, contiguous).
+    for i in range(N_VEHICLE):
+        if n_batch == 1:
+            f = vehicle_gravity[i]
+            for m in range(N_VEHICLE):
+                f -= vehicle_k[i, m] * X[m, 0] + vehicle_c[i, m] * V[m, 0]
+            A[i, 0] = f
+        else:
+            row = A[i]
+            row[:] = vehicle_gravity[i]
+            for m in range(N_VEHICLE):
+                k_im = vehicle_k[i, m]
+                c_im = vehicle_c[i, m]
+                x_m = X[m]
+                v_m = V[m]
+                for b in range(n_batch):
+                    row[b] -= k_im * x_m[b] + c_im * v_m[b]
+        for b in range(n_batch):
+            f = A[i, b]
+            if i >= W0:
+                f -= 2.0 * contact[i - W0, b]
+            A[i, b] = f / vehicle_mass[i]
+
+    # Free modal terms, and the wheel loads on the rail.
+    for k in range(n_rail):
+        w2 = data.rail_omega2[k]
+        for b in range(n_batch):
+            f = -w2 * q_rail[k, b]
+            for j in range(N_WHEELS):
+                f += contact[j, b] * sin_table[j, k]
+            a_rail[k, b] = f
+            work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
+    # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
+    # for the slab-side products; loops over slab and mode, since an integer division of the
+    # DOF index costs more than the rest of the loop body.
+    for j in range(n_slabs_modes // n_slab_modes):
+        for m in range(n_slab_modes):
+            q = j * n_slab_modes + m
+            w2 = data.slab_omega2[m]
+            for b in range(n_batch):
+                a_slab[q, b] = -w2 * q_slab[q, b]
+                slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
+                slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
+    for k in range(n_support):
+        w2 = data.support_omega2[k]
+        dk = data.support_damping[k]
+        for b in range(n_batch):
+            a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
+            work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
 def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma: no cover
     """Fill A and contact from X, V at time step ``step``.
 
@@ -585,23 +693,13 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     n_batch = X.shape[1]
     n_rail = data.rail_omega2.shape[0]
     n_support = data.support_omega2.shape[0]
-    n_slab_modes = data.n_slab_modes
     n_slabs_modes = X.shape[0] - N_VEHICLE - n_rail - n_support
-    pad_k = data.pad_stiffness
-    pad_c = data.pad_damping
-    ca_k = data.ca_stiffness
-    ca_c = data.ca_damping
-    sin_table = work.sin_table
     work_rail = work.rail
     work_pad = work.pad
     work_support = work.support
     work_ca = work.ca
     slab_pad = work.slab_pad
     slab_ca = work.slab_ca
-    vehicle_mass = data.vehicle_mass
-    vehicle_k = data.vehicle_k
-    vehicle_c = data.vehicle_c
-    vehicle_gravity = data.vehicle_gravity
     pad_slab = data.pad_slab
     pad_slab_shapes = data.pad_slab_shapes
     ca_slab = data.ca_slab
@@ -622,78 +720,7 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     if members.own:
         _own_member_terms(X, V, A, contact, step, data, members, work)
     else:
-        _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
-
-        # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
-        # single member, rows of the batch accumulated (contiguous) otherwise.
-        for j in range(N_WHEELS):
-            row = contact[j]
-            if n_batch == 1:
-                w_rail = 0.0
-                for k in range(n_rail):
-                    w_rail += sin_table[j, k] * q_rail[k, 0]
-                row[0] = w_rail
-            else:
-                row[:] = 0.0
-                for k in range(n_rail):
-                    s = sin_table[j, k]
-                    q_k = q_rail[k]
-                    for b in range(n_batch):
-                        row[b] += s * q_k[b]
-            for b in range(n_batch):
-                dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
-                row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
-
-        # Vehicle: gravity, suspension, two wheel loads per wheelset (for a batch, rows of it
-        # accumulated, contiguous).
-        for i in range(N_VEHICLE):
-            if n_batch == 1:
-                f = vehicle_gravity[i]
-                for m in range(N_VEHICLE):
-                    f -= vehicle_k[i, m] * X[m, 0] + vehicle_c[i, m] * V[m, 0]
-                A[i, 0] = f
-            else:
-                row = A[i]
-                row[:] = vehicle_gravity[i]
-                for m in range(N_VEHICLE):
-                    k_im = vehicle_k[i, m]
-                    c_im = vehicle_c[i, m]
-                    x_m = X[m]
-                    v_m = V[m]
-                    for b in range(n_batch):
-                        row[b] -= k_im * x_m[b] + c_im * v_m[b]
-            for b in range(n_batch):
-                f = A[i, b]
-                if i >= W0:
-                    f -= 2.0 * contact[i - W0, b]
-                A[i, b] = f / vehicle_mass[i]
-
-        # Free modal terms, and the wheel loads on the rail.
-        for k in range(n_rail):
-            w2 = data.rail_omega2[k]
-            for b in range(n_batch):
-                f = -w2 * q_rail[k, b]
-                for j in range(N_WHEELS):
-                    f += contact[j, b] * sin_table[j, k]
-                a_rail[k, b] = f
-                work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
-        # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
-        # for the slab-side products; loops over slab and mode, since an integer division of the
-        # DOF index costs more than the rest of the loop body.
-        for j in range(n_slabs_modes // n_slab_modes):
-            for m in range(n_slab_modes):
-                q = j * n_slab_modes + m
-                w2 = data.slab_omega2[m]
-                for b in range(n_batch):
-                    a_slab[q, b] = -w2 * q_slab[q, b]
-                    slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
-                    slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
-        for k in range(n_support):
-            w2 = data.support_omega2[k]
-            dk = data.support_damping[k]
-            for b in range(n_batch):
-                a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
-                work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
+        _shared_terms(X, V, A, contact, step, data, work)
 
     # Rail pads: compression force F = k (w_rail - w_slab) + c (v_rail - v_slab). Uniform pads
     # form k q + c v in modal space (one product); pads of their own need the general path.

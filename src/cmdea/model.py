@@ -745,9 +745,8 @@ class CoupledModel:
         return x_g + x_q @ q
 
     # ----------------------------------------------------------------------- dynamics
-    def _work(self, n_batch: int) -> KernelWork:
-        return integration.make_work(self._data, self.geometry.slabs, n_batch)
-
+    def _work(self, n_batch: int, own: bool = False) -> KernelWork:
+        return integration.make_work(self._data, self.geometry.slabs, n_batch, own)
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
@@ -873,8 +872,7 @@ class CoupledModel:
             self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
             _dof_major(keep), self._data,
             integration.shared_members() if members is None else members,
-            integration.make_work(self._data, self.geometry.slabs, n_batch,
-                                  own=members is not None and members.own),
+            self._work(n_batch, own=members is not None and members.own),
         )
         state.X, state.V, state.A, state.A_prev = (
             X.T.copy(),
