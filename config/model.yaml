@@ -316,6 +316,15 @@ estimation:
     source: >-
       refined method: stop after this many rejected steps in a row, the damping then 4^3 = 64
       times higher (chosen: each rejection costs one batched pass)
+  refine_jacobian_reuse_gain:
+    value: 0.75
+    unit: "-"
+    source: >-
+      refined method: after an accepted step the Jacobian (a batch of refine_colour_spacing + 1
+      passes) is kept for the next step, whose trial then costs one pass, while the step's gain
+      ratio (actual over predicted decrease of the objective) is at least this, and evaluated
+      afresh otherwise; 0.75 is the bound above which Madsen, Nielsen and Tingleff (2004,
+      Sec. 3.2) call the linear model good; .inf evaluates it after every step
   healthy_prior_chi2:
     value: 6.63
     unit: "-"

@@ -176,6 +176,7 @@ def test_new_settings_are_read_and_checked():
         ("refine_damping_increase", 0.5),
         ("refine_jacobian_step", 0.0),
         ("refine_max_rejections", 0),
+        ("refine_jacobian_reuse_gain", -1.0),
         ("healthy_prior_rounds", 1.5),
         ("blend_alpha", -1.0),
     ]:
@@ -194,3 +195,55 @@ def test_library_messages_name_the_data_not_a_flag(rough_model, options):
         estimator.run("refined", rng, start=np.full(10, 1.5))
     with pytest.raises(ValueError, match="^start: only the refined and robust methods"):
         estimator.run("improved", rng, start=np.zeros(10))
+
+
+class _QuadraticProblem:
+    """A least-squares problem with a known solution for the Levenberg-Marquardt loop alone:
+    r(x) = A x + c x^2 - b, b made from x* in (0, 1); the Jacobian exact (A + 2 c diag(x))."""
+
+    def __init__(self, options, curvature):
+        import types
+
+        rng = np.random.default_rng(3)
+        self.a = np.vstack([np.eye(6) + 0.3 * rng.standard_normal((6, 6)),
+                            0.5 * rng.standard_normal((6, 6))])
+        self.c = curvature
+        self.solution = rng.uniform(0.2, 0.8, 6)
+        self.b = self._model(self.solution)
+        self.history: list[float] = []
+        self.w = types.SimpleNamespace(options=options, progress=lambda message: None)
+        self.jacobians = self.residuals = 0
+
+    def _model(self, x):
+        return self.a @ x + self.c * np.concatenate([x**2, x**2])
+
+    def evaluate(self, x, with_jacobian=True):
+        self.residuals += 1
+        r = self._model(x) - self.b
+        if not with_jacobian:
+            return r, None
+        self.jacobians += 1
+        return r, self.a + 2 * self.c * np.vstack([np.diag(x), np.diag(x)])
+
+
+@pytest.mark.parametrize("reuse_gain", [0.75, np.inf])
+def test_levenberg_marquardt_finds_a_known_solution_keeping_its_jacobian(options, reuse_gain):
+    """The loop converges to the known solution from a far start whether it keeps the Jacobian
+    (chord steps) or evaluates it after every step; keeping it saves Jacobians (measured: 16
+    steps with 2 Jacobians, against 5 steps with 6)."""
+    import dataclasses
+
+    from cmdea.estimation import refined
+
+    opt = dataclasses.replace(options, refine_iterations=60, refine_ftol=0.0,
+                              refine_step_tol=1e-12, refine_jacobian_reuse_gain=reuse_gain)
+    problem = _QuadraticProblem(opt, curvature=0.4)
+    start = refined._fresh_point(problem, np.full(6, 0.05))
+    end = refined.levenberg_marquardt(problem, start, np.ones(6, dtype=bool), "test")
+    np.testing.assert_allclose(end.x, problem.solution, rtol=0, atol=1e-8)
+    steps = len(problem.history) - 1
+    if np.isinf(reuse_gain):
+        assert problem.jacobians >= steps  # one per accepted step (and the start)
+        assert end.fresh
+    else:
+        assert problem.jacobians < problem.residuals - problem.jacobians, vars(problem)

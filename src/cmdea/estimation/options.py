@@ -59,6 +59,7 @@ class EstimationOptions:
     refine_damping_increase: float = 4.0
     refine_min_damping: float = 1e-9
     refine_max_rejections: int = 3
+    refine_jacobian_reuse_gain: float = 0.75
     # The refined method: the prior for healthy mortar.
     healthy_prior_chi2: float = 6.63
     healthy_prior_rounds: int = 4
@@ -127,6 +128,10 @@ class EstimationOptions:
             if not (_finite(value) and (value > 0 if positive else value >= 0)):
                 raise ValueError(f"estimation.{name}: {value} must be "
                                  f"{'> 0' if positive else '>= 0'} and finite")
+        value = self.refine_jacobian_reuse_gain
+        if not (isinstance(value, int | float) and not isinstance(value, bool) and value >= 0):
+            raise ValueError(f"estimation.refine_jacobian_reuse_gain: {value} must be >= 0 "
+                             "(.inf: a fresh Jacobian after every step)")
         for name in ("refine_damping_decrease", "refine_damping_increase"):
             value = getattr(self, name)
             if not (_finite(value) and value > 1):

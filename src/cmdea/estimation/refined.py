@@ -60,9 +60,15 @@ class PassFit:
     def spacing(self) -> int:
         return min(self.w.options.refine_colour_spacing, self.w.geometry.n_estimated)
 
-    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals at ``x`` and their forward-difference Jacobian, in one batched pass."""
+    def evaluate(
+        self, x: np.ndarray, with_jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Residuals at ``x`` and their forward-difference Jacobian, in one batched pass
+        (``with_jacobian`` False: the residuals alone, one pass, and None)."""
         n, spacing = x.size, self.spacing
+        if not with_jacobian:
+            acc = self.w.simulate(x[None, :], self.state, self.n_sim)[:, self.c0 :]
+            return acc[0] - self.target, None
         step = self.w.options.refine_jacobian_step
         h = np.where(x + step <= 1.0, step, -step)
         batch = np.repeat(x[None, :], spacing + 1, axis=0)
@@ -95,46 +101,71 @@ def _damped_step(
     return dx
 
 
-def levenberg_marquardt(
-    problem: PassFit,
-    x: np.ndarray,
-    free: np.ndarray,
-    label: str,
-    at_x: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Bounded Levenberg-Marquardt over the free units; the others stay as they are.
+@dataclass
+class FitPoint:
+    """Where the fit stands: degrees, residuals, a Jacobian, the objective, and whether the
+    Jacobian was evaluated at these degrees (``fresh``) or kept from nearby ones."""
 
-    ``at_x``: the residuals and Jacobian already evaluated at ``x`` (the same pass would give
-    the same figures), else they are simulated. Returns the degrees, the residuals, the
-    Jacobian and the objective at the end.
+    x: np.ndarray
+    r: np.ndarray
+    jac: np.ndarray
+    f: float
+    fresh: bool
+
+
+def _fresh_point(problem: PassFit, x: np.ndarray) -> FitPoint:
+    r, jac = problem.evaluate(x)
+    return FitPoint(x, r, jac, float(r @ r), True)
+
+
+def levenberg_marquardt(
+    problem: PassFit, start: FitPoint, free: np.ndarray, label: str
+) -> FitPoint:
+    """Bounded Levenberg-Marquardt over the free units from ``start``; the others stay.
+
+    A trial step costs one pass (its residuals); the Jacobian, a batch of
+    ``refine_colour_spacing + 1`` passes, is kept across an accepted step while the step's gain
+    ratio (actual over predicted decrease) is at least ``refine_jacobian_reuse_gain``, and is
+    evaluated afresh at the current degrees otherwise, before a rejection is counted against a
+    kept Jacobian, and before a kept Jacobian's too-small step ends the fit.
     """
     opt = problem.w.options
     lam = opt.refine_initial_damping
     rejected = 0
-    r, jac = problem.evaluate(x) if at_x is None else at_x
-    f = float(r @ r)
-    problem.history.append(f)
+    p = start
+    problem.history.append(p.f)
     for it in range(opt.refine_iterations):
-        dx = _damped_step(jac, r, x, free, lam)
+        dx = _damped_step(p.jac, p.r, p.x, free, lam)
+        if np.max(np.abs(dx)) < opt.refine_step_tol and not p.fresh:
+            p = _fresh_point(problem, p.x)
+            dx = _damped_step(p.jac, p.r, p.x, free, lam)
         if np.max(np.abs(dx)) < opt.refine_step_tol:
             break
-        x_new = np.clip(x + dx, 0.0, 1.0)
-        r_new, jac_new = problem.evaluate(x_new)
+        x_new = np.clip(p.x + dx, 0.0, 1.0)
+        r_new, _ = problem.evaluate(x_new, with_jacobian=False)
         f_new = float(r_new @ r_new)
-        if f_new < f:
-            gain = (f - f_new) / max(f, _TINY)
-            x, r, jac, f = x_new, r_new, jac_new, f_new
+        predicted = p.f - float(np.sum((p.r + p.jac @ (x_new - p.x)) ** 2))
+        if f_new < p.f:
+            gain = (p.f - f_new) / max(p.f, _TINY)
+            if p.f - f_new >= opt.refine_jacobian_reuse_gain * predicted:
+                p = FitPoint(x_new, r_new, p.jac, f_new, False)
+            else:
+                p = _fresh_point(problem, x_new)
             lam = max(lam / opt.refine_damping_decrease, opt.refine_min_damping)
             rejected = 0
+        elif not p.fresh:
+            # The kept Jacobian may be what failed: evaluate it before raising the damping.
+            gain = 1.0
+            p = _fresh_point(problem, p.x)
         else:
             gain = 1.0
             lam *= opt.refine_damping_increase
             rejected += 1
-        problem.history.append(f)
-        problem.w.progress(f"refined: {label} iteration {it + 1} objective {f:.4e}")
+        problem.history.append(p.f)
+        problem.w.progress(f"refined: {label} iteration {it + 1} objective {p.f:.4e}")
         if gain < opt.refine_ftol or rejected >= opt.refine_max_rejections:
             break
-    return x, r, jac, f
+    return p
 
 
 def healthy_prior_round(
@@ -174,20 +205,24 @@ def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRec
     opt = w.options
     n = w.geometry.n_estimated
     problem = PassFit.of(w)
-    x = np.clip(start.astype(float), 0.0, 1.0)
     free = np.ones(n, dtype=bool)
-    x, r, jac, f = levenberg_marquardt(problem, x, free, "fit")
+    x = np.clip(start.astype(float), 0.0, 1.0)
+    p = levenberg_marquardt(problem, _fresh_point(problem, x), free, "fit")
     # The prior for healthy mortar: test, refit, until nothing changes.
     for round_ in range(opt.healthy_prior_rounds):
-        before = x.copy()
-        if not healthy_prior_round(x, free, r, jac, f, opt.healthy_prior_chi2):
+        x = p.x.copy()
+        if not healthy_prior_round(x, free, p.r, p.jac, p.f, opt.healthy_prior_chi2):
             break
         w.progress(
             f"refined: prior round {round_ + 1}: {np.count_nonzero(~free)} units held healthy"
         )
-        # Units only released (none set to 0): x is unchanged and so are r and the Jacobian.
-        at_x = (r, jac) if np.array_equal(x, before) else None
-        x, r, jac, f = levenberg_marquardt(problem, x, free, f"prior round {round_ + 1}", at_x)
+        # Units only released: x is unchanged and so are r and the Jacobian. Units set to 0:
+        # the residuals there (one pass), the Jacobian kept as across a step.
+        if not np.array_equal(x, p.x):
+            r = problem.evaluate(x, with_jacobian=False)[0]
+            p = FitPoint(x, r, p.jac, float(r @ r), False)
+        p = levenberg_marquardt(problem, p, free, f"prior round {round_ + 1}")
+    x, f = p.x, p.f
     record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(problem.history), x.copy())
     w.progress(f"refined: objective {f:.4e} after {len(problem.history) - 1} iterations")
     return x, [record]
