@@ -180,36 +180,59 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
               free: np.ndarray, iterations: int, label: str,
               progress: Progress = lambda message: None, fit_theta: bool = True) -> JointFit:
     """Bounded Levenberg-Marquardt over the nuisances (unless ``fit_theta`` is False) and the
-    free units (the refined method's damping rules and stopping tests)."""
+    free units (the refined method's damping rules, stopping tests and Jacobian reuse: a trial
+    costs one pass, the Jacobians are kept across an accepted step whose gain ratio is at least
+    ``refine_jacobian_reuse_gain``). The Jacobians returned are evaluated at the end point:
+    the residual model, the prior's tests and the intervals use them."""
     opt = problem.options
     n, p = degrees.size, theta.size
     lo_t, hi_t = problem.cal.bounds()
     lo, hi = np.concatenate([lo_t, np.zeros(n)]), np.concatenate([hi_t, np.ones(n)])
     z = np.concatenate([theta, np.where(free, degrees, 0.0)])
     active = np.concatenate([np.full(p, fit_theta), free])
+
+    def jacobians(z):
+        return _evaluate_or_none(problem, z[:p], z[p:], with_theta=fit_theta)
+
     r, jt, jd = problem.evaluate(z[:p], z[p:], with_theta=fit_theta)
+    fresh = True  # the Jacobians were evaluated at z
+
+    def refresh():
+        nonlocal r, jt, jd, fresh
+        evaluated = jacobians(z)
+        if evaluated is not None:  # else (no model beside z) the kept ones serve
+            (r, jt, jd), fresh = evaluated, True
+        return float(r @ r)
+
     f = float(r @ r)
     history = [f]
     lam, rejected = opt.refine_initial_damping, 0
     for it in range(iterations):
-        g = np.hstack([jt, jd])[:, active]
-        scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
-        a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
-        b = np.concatenate([-r, np.zeros(g.shape[1])])
-        dz = np.zeros_like(z)
-        dz[active] = lsq_linear(a, b, bounds=(lo[active] - z[active], hi[active] - z[active]),
-                                lsmr_tol="auto").x
-        if np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol and \
-                np.max(np.abs(dz[:p])) < 1e-7:
+        dz = _joint_step(np.hstack([jt, jd]), r, z, active, lo, hi, lam)
+        small = (np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol
+                 and np.max(np.abs(dz[:p])) < 1e-7)
+        if small and not fresh:
+            f = refresh()  # the step of kept Jacobians: ask fresh ones
+            dz = _joint_step(np.hstack([jt, jd]), r, z, active, lo, hi, lam)
+            small = (np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol
+                     and np.max(np.abs(dz[:p])) < 1e-7)
+        if small:
             break
         z_new = np.clip(z + dz, lo, hi)
-        trial = _evaluate_or_none(problem, z_new[:p], z_new[p:], with_theta=fit_theta)
-        r_new, jt_new, jd_new = trial if trial is not None else (None, None, None)
-        f_new = float(r_new @ r_new) if trial is not None else np.inf
+        trial = _evaluate_or_none(problem, z_new[:p], z_new[p:], with_degrees=False,
+                                  with_theta=False)
+        f_new = float(trial[0] @ trial[0]) if trial is not None else np.inf
+        predicted = f - float(np.sum((r + np.hstack([jt, jd]) @ (z_new - z)) ** 2))
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
-            z, r, jt, jd, f = z_new, r_new, jt_new, jd_new, f_new
+            reuse = f - f_new >= opt.refine_jacobian_reuse_gain * predicted
+            z, r, f, fresh = z_new, trial[0], f_new, False
+            if not reuse:
+                f = refresh()
             lam, rejected = max(lam / opt.refine_damping_decrease, opt.refine_min_damping), 0
+        elif not fresh:
+            gain = 1.0  # the kept Jacobians may be what failed: fresh ones before a rejection
+            f = refresh()
         else:
             gain, rejected = 1.0, rejected + 1
             lam *= opt.refine_damping_increase
@@ -217,7 +240,22 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
         progress(f"robust: {label} iteration {it + 1} objective {f:.4e}")
         if gain < opt.refine_ftol or rejected >= opt.refine_max_rejections:
             break
+    if not fresh:
+        f = refresh()
     return JointFit(z[:p], z[p:], r, jt, jd, free.copy(), f, history)
+
+
+def _joint_step(g: np.ndarray, r: np.ndarray, z: np.ndarray, active: np.ndarray,
+                lo: np.ndarray, hi: np.ndarray, lam: float) -> np.ndarray:
+    """The bounded Levenberg-Marquardt step of the active parameters (Marquardt's scaling)."""
+    g = g[:, active]
+    scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
+    a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
+    b = np.concatenate([-r, np.zeros(g.shape[1])])
+    dz = np.zeros_like(z)
+    dz[active] = lsq_linear(a, b, bounds=(lo[active] - z[active], hi[active] - z[active]),
+                            lsmr_tol="auto").x
+    return dz
 
 
 def _evaluate_or_none(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
