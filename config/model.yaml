@@ -325,6 +325,15 @@ estimation:
       ratio (actual over predicted decrease of the objective) is at least this, and evaluated
       afresh otherwise; 0.75 is the bound above which Madsen, Nielsen and Tingleff (2004,
       Sec. 3.2) call the linear model good; .inf evaluates it after every step
+  refine_jacobian_reuse_decrease:
+    value: 0.5
+    unit: "-"
+    source: >-
+      refined method: the Jacobian is kept (see refine_jacobian_reuse_gain) only after a step
+      that lowered the objective by less than this share; a step that halves it or more is in
+      the fast regime of Gauss-Newton, where a fresh Jacobian pays (chosen; measured: kept
+      after every good step, the German-spectrum case of seed 3 stalled at E = 1.1e-4 where
+      fresh Jacobians reach 1.6e-5); 0 evaluates it after every step
   healthy_prior_chi2:
     value: 6.63
     unit: "-"

@@ -177,6 +177,7 @@ def test_new_settings_are_read_and_checked():
         ("refine_jacobian_step", 0.0),
         ("refine_max_rejections", 0),
         ("refine_jacobian_reuse_gain", -1.0),
+        ("refine_jacobian_reuse_decrease", 1.5),
         ("healthy_prior_rounds", 1.5),
         ("blend_alpha", -1.0),
     ]:
@@ -226,24 +227,28 @@ class _QuadraticProblem:
         return r, self.a + 2 * self.c * np.vstack([np.diag(x), np.diag(x)])
 
 
-@pytest.mark.parametrize("reuse_gain", [0.75, np.inf])
-def test_levenberg_marquardt_finds_a_known_solution_keeping_its_jacobian(options, reuse_gain):
+@pytest.mark.parametrize("reuse_gain, reuse_decrease", [(0.75, 1.0), (np.inf, 0.5), (0.75, 0.5)])
+def test_levenberg_marquardt_finds_a_known_solution_keeping_its_jacobian(
+    options, reuse_gain, reuse_decrease
+):
     """The loop converges to the known solution from a far start whether it keeps the Jacobian
-    (chord steps) or evaluates it after every step; keeping it saves Jacobians (measured: 16
-    steps with 2 Jacobians, against 5 steps with 6)."""
+    after every good step (chord steps: 16 steps with 2 Jacobians, measured) or evaluates it
+    after every step (5 steps with 6); the default rule keeps it only after a step that lowers
+    the objective by less than half, which on this fast-converging problem no step does."""
     import dataclasses
 
     from cmdea.estimation import refined
 
     opt = dataclasses.replace(options, refine_iterations=60, refine_ftol=0.0,
-                              refine_step_tol=1e-12, refine_jacobian_reuse_gain=reuse_gain)
+                              refine_step_tol=1e-12, refine_jacobian_reuse_gain=reuse_gain,
+                              refine_jacobian_reuse_decrease=reuse_decrease)
     problem = _QuadraticProblem(opt, curvature=0.4)
     start = refined._fresh_point(problem, np.full(6, 0.05))
     end = refined.levenberg_marquardt(problem, start, np.ones(6, dtype=bool), "test")
     np.testing.assert_allclose(end.x, problem.solution, rtol=0, atol=1e-8)
     steps = len(problem.history) - 1
-    if np.isinf(reuse_gain):
-        assert problem.jacobians >= steps  # one per accepted step (and the start)
-        assert end.fresh
-    else:
+    assert end.fresh
+    if reuse_decrease == 1.0:
         assert problem.jacobians < problem.residuals - problem.jacobians, vars(problem)
+    else:
+        assert problem.jacobians >= steps  # one per accepted step (and the start)

@@ -60,6 +60,7 @@ class EstimationOptions:
     refine_min_damping: float = 1e-9
     refine_max_rejections: int = 3
     refine_jacobian_reuse_gain: float = 0.75
+    refine_jacobian_reuse_decrease: float = 0.5
     # The refined method: the prior for healthy mortar.
     healthy_prior_chi2: float = 6.63
     healthy_prior_rounds: int = 4
@@ -132,6 +133,11 @@ class EstimationOptions:
         if not (isinstance(value, int | float) and not isinstance(value, bool) and value >= 0):
             raise ValueError(f"estimation.refine_jacobian_reuse_gain: {value} must be >= 0 "
                              "(.inf: a fresh Jacobian after every step)")
+        value = self.refine_jacobian_reuse_decrease
+        if not (_finite(value) and 0 <= value <= 1):
+            raise ValueError(f"estimation.refine_jacobian_reuse_decrease: {value} must be in "
+                             "[0, 1] (a share of the objective; 0: a fresh Jacobian after "
+                             "every step)")
         for name in ("refine_damping_decrease", "refine_damping_increase"):
             value = getattr(self, name)
             if not (_finite(value) and value > 1):

@@ -118,15 +118,24 @@ def _fresh_point(problem: PassFit, x: np.ndarray) -> FitPoint:
     return FitPoint(x, r, jac, float(r @ r), True)
 
 
+def _keep_jacobian(opt, gain: float, decrease: float, predicted: float) -> bool:
+    """Whether the Jacobian serves the next step too: the accepted step lowered the objective by
+    less than the share ``refine_jacobian_reuse_decrease`` (a step that does more is in the
+    fast regime of Gauss-Newton, where a fresh Jacobian pays), and the linear model predicted
+    it (gain ratio ``decrease / predicted`` at least ``refine_jacobian_reuse_gain``)."""
+    return gain < opt.refine_jacobian_reuse_decrease and \
+        decrease >= opt.refine_jacobian_reuse_gain * predicted
+
+
 def levenberg_marquardt(
     problem: PassFit, start: FitPoint, free: np.ndarray, label: str
 ) -> FitPoint:
     """Bounded Levenberg-Marquardt over the free units from ``start``; the others stay.
 
     A trial step costs one pass (its residuals); the Jacobian, a batch of
-    ``refine_colour_spacing + 1`` passes, is kept across an accepted step while the step's gain
-    ratio (actual over predicted decrease) is at least ``refine_jacobian_reuse_gain``, and is
-    evaluated afresh at the current degrees otherwise, before a rejection is counted against a
+    ``refine_colour_spacing + 1`` passes, is kept across an accepted step that lowered the
+    objective by a small share which the linear model predicted (:func:`_keep_jacobian`), and
+    is evaluated afresh at the current degrees otherwise, before a rejection is counted against a
     kept Jacobian, and before a kept Jacobian's too-small step ends the fit.
     """
     opt = problem.w.options
@@ -147,7 +156,7 @@ def levenberg_marquardt(
         predicted = p.f - float(np.sum((p.r + p.jac @ (x_new - p.x)) ** 2))
         if f_new < p.f:
             gain = (p.f - f_new) / max(p.f, _TINY)
-            if p.f - f_new >= opt.refine_jacobian_reuse_gain * predicted:
+            if _keep_jacobian(opt, gain, p.f - f_new, predicted):
                 p = FitPoint(x_new, r_new, p.jac, f_new, False)
             else:
                 p = _fresh_point(problem, x_new)

@@ -46,7 +46,7 @@ from scipy.signal import lfilter
 
 from cmdea.calibration import Calibration, Nuisance
 from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
-from cmdea.estimation.refined import healthy_prior_round
+from cmdea.estimation.refined import _keep_jacobian, healthy_prior_round
 from cmdea.model import CoupledModel, ModelError
 
 _TINY = 1e-300
@@ -181,9 +181,9 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
               progress: Progress = lambda message: None, fit_theta: bool = True) -> JointFit:
     """Bounded Levenberg-Marquardt over the nuisances (unless ``fit_theta`` is False) and the
     free units (the refined method's damping rules, stopping tests and Jacobian reuse: a trial
-    costs one pass, the Jacobians are kept across an accepted step whose gain ratio is at least
-    ``refine_jacobian_reuse_gain``). The Jacobians returned are evaluated at the end point:
-    the residual model, the prior's tests and the intervals use them."""
+    costs one pass, the Jacobians are kept across an accepted step by the same rule). The
+    Jacobians returned are evaluated at the end point: the residual model, the prior's tests
+    and the intervals use them."""
     opt = problem.options
     n, p = degrees.size, theta.size
     lo_t, hi_t = problem.cal.bounds()
@@ -225,7 +225,7 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
         predicted = f - float(np.sum((r + np.hstack([jt, jd]) @ (z_new - z)) ** 2))
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
-            reuse = f - f_new >= opt.refine_jacobian_reuse_gain * predicted
+            reuse = _keep_jacobian(opt, gain, f - f_new, predicted)
             z, r, f, fresh = z_new, trial[0], f_new, False
             if not reuse:
                 f = refresh()
