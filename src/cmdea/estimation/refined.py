@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from cmdea.estimation.options import PhaseRecord
+from cmdea.estimation.options import EstimationOptions, PhaseRecord
 from cmdea.estimation.windows import PassWindows
 from cmdea.model import SimulationState
 
@@ -118,7 +118,9 @@ def _fresh_point(problem: PassFit, x: np.ndarray) -> FitPoint:
     return FitPoint(x, r, jac, float(r @ r), True)
 
 
-def _keep_jacobian(opt, gain: float, decrease: float, predicted: float) -> bool:
+def keep_jacobian(
+    opt: EstimationOptions, gain: float, decrease: float, predicted: float
+) -> bool:
     """Whether the Jacobian serves the next step too: the accepted step lowered the objective by
     less than the share ``refine_jacobian_reuse_decrease`` (a step that does more is in the
     fast regime of Gauss-Newton, where a fresh Jacobian pays), and the linear model predicted
@@ -134,7 +136,7 @@ def levenberg_marquardt(
 
     A trial step costs one pass (its residuals); the Jacobian, a batch of
     ``refine_colour_spacing + 1`` passes, is kept across an accepted step that lowered the
-    objective by a small share which the linear model predicted (:func:`_keep_jacobian`), and
+    objective by a small share which the linear model predicted (:func:`keep_jacobian`), and
     is evaluated afresh at the current degrees otherwise, before a rejection is counted against a
     kept Jacobian, and before a kept Jacobian's too-small step ends the fit.
     """
@@ -156,7 +158,7 @@ def levenberg_marquardt(
         predicted = p.f - float(np.sum((p.r + p.jac @ (x_new - p.x)) ** 2))
         if f_new < p.f:
             gain = (p.f - f_new) / max(p.f, _TINY)
-            if _keep_jacobian(opt, gain, p.f - f_new, predicted):
+            if keep_jacobian(opt, gain, p.f - f_new, predicted):
                 p = FitPoint(x_new, r_new, p.jac, f_new, False)
             else:
                 p = _fresh_point(problem, x_new)
@@ -217,7 +219,9 @@ def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRec
     free = np.ones(n, dtype=bool)
     x = np.clip(start.astype(float), 0.0, 1.0)
     p = levenberg_marquardt(problem, _fresh_point(problem, x), free, "fit")
-    # The prior for healthy mortar: test, refit, until nothing changes.
+    # The prior for healthy mortar: test, refit, until nothing changes. The tests use the fit's
+    # last Jacobian: evaluated at its degrees, or kept over steps that each changed the
+    # objective by less than half, by as much as that Jacobian predicted.
     for round_ in range(opt.healthy_prior_rounds):
         x = p.x.copy()
         if not healthy_prior_round(x, free, p.r, p.jac, p.f, opt.healthy_prior_chi2):

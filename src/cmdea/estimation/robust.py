@@ -46,7 +46,7 @@ from scipy.signal import lfilter
 
 from cmdea.calibration import Calibration, Nuisance
 from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
-from cmdea.estimation.refined import _keep_jacobian, healthy_prior_round
+from cmdea.estimation.refined import healthy_prior_round, keep_jacobian
 from cmdea.model import CoupledModel, ModelError
 
 _TINY = 1e-300
@@ -225,7 +225,7 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
         predicted = f - float(np.sum((r + np.hstack([jt, jd]) @ (z_new - z)) ** 2))
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
-            reuse = _keep_jacobian(opt, gain, f - f_new, predicted)
+            reuse = keep_jacobian(opt, gain, f - f_new, predicted)
             z, r, f, fresh = z_new, trial[0], f_new, False
             if not reuse:
                 f = refresh()
