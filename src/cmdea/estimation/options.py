@@ -130,7 +130,7 @@ class EstimationOptions:
                 raise ValueError(f"estimation.{name}: {value} must be "
                                  f"{'> 0' if positive else '>= 0'} and finite")
         value = self.refine_jacobian_reuse_gain
-        if not (isinstance(value, int | float) and not isinstance(value, bool) and value >= 0):
+        if not ((_finite(value) or value == np.inf) and value >= 0):
             raise ValueError(f"estimation.refine_jacobian_reuse_gain: {value} must be >= 0 "
                              "(.inf: a fresh Jacobian after every step)")
         value = self.refine_jacobian_reuse_decrease

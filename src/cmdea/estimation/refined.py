@@ -88,16 +88,20 @@ class PassFit:
         return r, jac
 
 
-def _damped_step(
-    jac: np.ndarray, r: np.ndarray, x: np.ndarray, free: np.ndarray, lam: float
+def damped_step(
+    jac: np.ndarray, r: np.ndarray, x: np.ndarray, active: np.ndarray, lam: float,
+    lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
 ) -> np.ndarray:
-    """The bounded Levenberg-Marquardt step of the free units (Marquardt's column scaling)."""
-    g = jac[:, free]
+    """The bounded Levenberg-Marquardt step of the active parameters (Marquardt's column
+    scaling), within ``lo <= x + step <= hi`` (default: degrees in [0, 1])."""
+    g = jac[:, active]
     scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
     a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
     b = np.concatenate([-r, np.zeros(g.shape[1])])
+    lo, hi = np.broadcast_to(lo, x.shape), np.broadcast_to(hi, x.shape)
     dx = np.zeros(x.size)
-    dx[free] = lsq_linear(a, b, bounds=(-x[free], 1.0 - x[free]), lsmr_tol="auto").x
+    dx[active] = lsq_linear(a, b, bounds=(lo[active] - x[active], hi[active] - x[active]),
+                            lsmr_tol="auto").x
     return dx
 
 
@@ -146,10 +150,10 @@ def levenberg_marquardt(
     p = start
     problem.history.append(p.f)
     for it in range(opt.refine_iterations):
-        dx = _damped_step(p.jac, p.r, p.x, free, lam)
+        dx = damped_step(p.jac, p.r, p.x, free, lam)
         if np.max(np.abs(dx)) < opt.refine_step_tol and not p.fresh:
             p = _fresh_point(problem, p.x)
-            dx = _damped_step(p.jac, p.r, p.x, free, lam)
+            dx = damped_step(p.jac, p.r, p.x, free, lam)
         if np.max(np.abs(dx)) < opt.refine_step_tol:
             break
         x_new = np.clip(p.x + dx, 0.0, 1.0)

@@ -46,7 +46,7 @@ from scipy.signal import lfilter
 
 from cmdea.calibration import Calibration, Nuisance
 from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
-from cmdea.estimation.refined import healthy_prior_round, keep_jacobian
+from cmdea.estimation.refined import damped_step, healthy_prior_round, keep_jacobian
 from cmdea.model import CoupledModel, ModelError
 
 _TINY = 1e-300
@@ -191,38 +191,37 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
     z = np.concatenate([theta, np.where(free, degrees, 0.0)])
     active = np.concatenate([np.full(p, fit_theta), free])
 
-    def jacobians(z):
-        return _evaluate_or_none(problem, z[:p], z[p:], with_theta=fit_theta)
-
     r, jt, jd = problem.evaluate(z[:p], z[p:], with_theta=fit_theta)
+    jac = np.hstack([jt, jd])
     fresh = True  # the Jacobians were evaluated at z
 
     def refresh():
-        nonlocal r, jt, jd, fresh
-        evaluated = jacobians(z)
+        nonlocal r, jt, jd, jac, fresh
+        evaluated = _evaluate_or_none(problem, z[:p], z[p:], with_theta=fit_theta)
         if evaluated is not None:  # else (no model beside z) the kept ones serve
             (r, jt, jd), fresh = evaluated, True
+            jac = np.hstack([jt, jd])
         return float(r @ r)
+
+    def small(dz):
+        return (np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol
+                and np.max(np.abs(dz[:p])) < 1e-7)
 
     f = float(r @ r)
     history = [f]
     lam, rejected = opt.refine_initial_damping, 0
     for it in range(iterations):
-        dz = _joint_step(np.hstack([jt, jd]), r, z, active, lo, hi, lam)
-        small = (np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol
-                 and np.max(np.abs(dz[:p])) < 1e-7)
-        if small and not fresh:
+        dz = damped_step(jac, r, z, active, lam, lo, hi)
+        if small(dz) and not fresh:
             f = refresh()  # the step of kept Jacobians: ask fresh ones
-            dz = _joint_step(np.hstack([jt, jd]), r, z, active, lo, hi, lam)
-            small = (np.max(np.abs(dz[p:]), initial=0.0) < opt.refine_step_tol
-                     and np.max(np.abs(dz[:p])) < 1e-7)
-        if small:
+            dz = damped_step(jac, r, z, active, lam, lo, hi)
+        if small(dz):
             break
         z_new = np.clip(z + dz, lo, hi)
         trial = _evaluate_or_none(problem, z_new[:p], z_new[p:], with_degrees=False,
                                   with_theta=False)
         f_new = float(trial[0] @ trial[0]) if trial is not None else np.inf
-        predicted = f - float(np.sum((r + np.hstack([jt, jd]) @ (z_new - z)) ** 2))
+        predicted = f - float(np.sum((r + jac @ (z_new - z)) ** 2))
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
             reuse = keep_jacobian(opt, gain, f - f_new, predicted)
@@ -243,19 +242,6 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
     if not fresh:
         f = refresh()
     return JointFit(z[:p], z[p:], r, jt, jd, free.copy(), f, history)
-
-
-def _joint_step(g: np.ndarray, r: np.ndarray, z: np.ndarray, active: np.ndarray,
-                lo: np.ndarray, hi: np.ndarray, lam: float) -> np.ndarray:
-    """The bounded Levenberg-Marquardt step of the active parameters (Marquardt's scaling)."""
-    g = g[:, active]
-    scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
-    a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
-    b = np.concatenate([-r, np.zeros(g.shape[1])])
-    dz = np.zeros_like(z)
-    dz[active] = lsq_linear(a, b, bounds=(lo[active] - z[active], hi[active] - z[active]),
-                            lsmr_tol="auto").x
-    return dz
 
 
 def _evaluate_or_none(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
