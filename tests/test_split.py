@@ -123,3 +123,49 @@ def test_slabs_of_other_layouts_fall_back_to_the_loop():
     other = shapes.copy()
     other[3, 1] *= 1.0 + 1e-9
     assert not integration.slab_blocks(np.repeat(np.arange(3), 2), other, 3).exact
+
+
+@pytest.mark.parametrize("n_batch", [1, 3])
+@pytest.mark.parametrize("coupling", ["pads", "mortar"])
+def test_one_pass_coupling_equals_the_dense_products(smooth_model, coupling, n_batch):
+    """Self-consistency: the one-pass coupling of a split sine side and a blocked slab side
+    (integration._split_block_coupling) equals the dense shapes written out here:
+    F = sign (S r - P s) [x keep], a_slab += sign P^T F, a_other += other_sign S^T F."""
+    data = smooth_model._data
+    if coupling == "pads":
+        shapes, split, point_slab, slab_shapes, blocks = (
+            data.pad_rail_shapes, data.rail_split, data.pad_slab, data.pad_slab_shapes,
+            data.pad_blocks,
+        )
+        sign, kept, other_sign = 1.0, False, -1.0
+    else:
+        shapes, split, point_slab, slab_shapes, blocks = (
+            data.support_shapes, data.support_split, data.ca_slab, data.ca_slab_shapes,
+            data.ca_blocks,
+        )
+        sign, kept, other_sign = -1.0, True, 1.0
+    assert split.exact and blocks.exact
+    n_slabs = smooth_model.geometry.slabs
+    nm = data.n_slab_modes
+    n_points, n_modes = shapes.shape
+    rng = np.random.default_rng(11)
+    modal = rng.standard_normal((n_modes, n_batch))
+    slab_modal = rng.standard_normal((nm, n_slabs * n_batch))
+    keep = rng.uniform(0.0, 1.0, (n_points, n_batch))
+    a_slab0 = rng.standard_normal((n_slabs * nm, n_batch))
+    a_other0 = rng.standard_normal((n_modes, n_batch))
+    a_slab, a_other = a_slab0.copy(), a_other0.copy()
+    integration._split_block_coupling(
+        modal.copy(), split, integration.make_split_work(split, n_batch), blocks,
+        np.zeros((blocks.shapes.shape[0], n_slabs * n_batch)), slab_modal.copy(), keep, sign,
+        kept, a_slab, a_other, other_sign,
+    )
+    dense = np.zeros((n_points, n_slabs * nm))
+    for i, j in enumerate(point_slab):
+        dense[i, j * nm : (j + 1) * nm] = slab_shapes[i]
+    slab_dofs = slab_modal.reshape(nm, n_slabs, n_batch).transpose(1, 0, 2).reshape(-1, n_batch)
+    force = sign * (shapes @ modal - dense @ slab_dofs) * (keep if kept else 1.0)
+    want_slab = a_slab0 + sign * dense.T @ force
+    want_other = a_other0 + other_sign * shapes.T @ force
+    assert np.abs(a_slab - want_slab).max() <= 1e-12 * np.abs(want_slab).max()
+    assert np.abs(a_other - want_other).max() <= 1e-12 * np.abs(want_other).max()

@@ -357,6 +357,25 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, fastmath=True, nogil=True)
+def _fold(split, modal, base):  # pragma: no cover - compiled
+    """The base-mode amplitudes of ``modal``: the modes up to the point count are their own
+    base modes (one each, sign +1, ``_fold_map``), the modes above fold onto them."""
+    n_batch = modal.shape[1]
+    n_base = base.shape[0]  # min(points, modes)
+    for k in range(n_base):
+        r = split.fold_row[k]
+        for b in range(n_batch):
+            base[r, b] = modal[k, b]
+    for k in range(n_base, modal.shape[0]):
+        r = split.fold_row[k]
+        if r < 0:
+            continue
+        sg = split.fold_sign[k]
+        for b in range(n_batch):
+            base[r, b] += sg * modal[k, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
 def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     """points = shapes @ modal, by the split's half-size products when it is exact."""
     if not split.exact:
@@ -365,14 +384,7 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     n_batch = modal.shape[1]
     n_odd = split.odd.shape[1]
     base = sw.modes
-    base[:] = 0.0
-    for k in range(modal.shape[0]):
-        r = split.fold_row[k]
-        if r < 0:
-            continue
-        sg = split.fold_sign[k]
-        for b in range(n_batch):
-            base[r, b] += sg * modal[k, b]
+    _fold(split, modal, base)
     _matmul(split.odd, base[:n_odd], sw.half_sum)
     _matmul(split.even, base[n_odd:], sw.half_diff)
     n = points.shape[0]
@@ -609,7 +621,9 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
     _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
 
     # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
-    # single member, rows of the batch accumulated (contiguous) otherwise.
+    # single member, one product for a batch (1.3 us of a step of ten members).
+    if n_batch > 1:
+        _matmul(sin_table, q_rail, contact)
     for j in range(N_WHEELS):
         row = contact[j]
         if n_batch == 1:
@@ -617,13 +631,6 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
             for k in range(n_rail):
                 w_rail += sin_table[j, k] * q_rail[k, 0]
             row[0] = w_rail
-        else:
-            row[:] = 0.0
-            for k in range(n_rail):
-                s = sin_table[j, k]
-                q_k = q_rail[k]
-                for b in range(n_batch):
-                    row[b] += s * q_k[b]
         for b in range(n_batch):
             dz = X[W0 + j, b] - row[b] - data.irregularity[step, j]
             row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
@@ -652,14 +659,19 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
 
-    # Free modal terms, and the wheel loads on the rail.
+    # Free modal terms, and the wheel loads on the rail (for a batch, one product).
+    if n_batch > 1:
+        _matmul(sin_table.T, contact, a_rail)
     for k in range(n_rail):
         w2 = data.rail_omega2[k]
         for b in range(n_batch):
-            f = -w2 * q_rail[k, b]
-            for j in range(N_WHEELS):
-                f += contact[j, b] * sin_table[j, k]
-            a_rail[k, b] = f
+            if n_batch == 1:
+                f = -w2 * q_rail[k, b]
+                for j in range(N_WHEELS):
+                    f += contact[j, b] * sin_table[j, k]
+                a_rail[k, b] = f
+            else:
+                a_rail[k, b] -= w2 * q_rail[k, b]
             work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
     # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
     # for the slab-side products; loops over slab and mode, since an integer division of the
@@ -726,6 +738,9 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     # form k q + c v in modal space (one product); pads of their own need the general path.
     if not data.uniform_pads:
         _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work)
+    elif data.rail_split.exact and data.pad_blocks.exact:
+        _split_block_coupling(work_rail, data.rail_split, work.rail_split, data.pad_blocks,
+                              work.pad_blocks, slab_pad, keep, 1.0, False, a_slab, a_rail, -1.0)
     else:
         _to_points(data.pad_rail_shapes, data.rail_split, work_rail, work_pad, work.rail_split)
         _slab_side(work_pad, slab_pad, keep, 1.0, False, pad_slab, pad_slab_shapes,
@@ -738,6 +753,11 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
     # CA mortar: compression force (1 - d) [k (w_slab - w_support) + c (...)] per point.
     if not data.uniform_ca:
         _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work)
+        return
+    if data.support_split.exact and data.ca_blocks.exact:
+        _split_block_coupling(work_support, data.support_split, work.support_split,
+                              data.ca_blocks, work.ca_blocks, slab_ca, keep, -1.0, True, a_slab,
+                              a_sup, 1.0)
         return
     _to_points(data.support_shapes, data.support_split, work_support, work_ca, work.support_split)
     _slab_side(work_ca, slab_ca, keep, -1.0, True, ca_slab, ca_slab_shapes,
@@ -797,6 +817,68 @@ def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, b
             points[i, b] = f
             for m in range(nm):
                 a_slab[s0 + m, b] += sign * point_shapes[i, m] * f
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, sign, kept,
+                          a_slab, a_other, other_sign):  # pragma: no cover - compiled
+    """A uniform coupling whose sine side splits (:class:`SineSplit`) and whose slab side is
+    blocks (:class:`SlabBlocks`), in one pass over the mirrored pairs of points.
+
+    ``modal`` holds the other side's k q + c v (rail or support modes, batch). The force at
+    point i, F_i = sign (other_i - slab_i) [x keep], goes to the slabs as ``_slab_side`` puts
+    it, and to the other side as a_other += other_sign S^T F. The split's half sums and
+    differences of the other side at points i and N-1-i become those of F in the same loop,
+    so the points are never written out (what ``_to_points``, ``_slab_side`` and
+    ``_to_modes`` in turn do, with three passes over the points).
+    """
+    n_batch = modal.shape[1]
+    n_odd = split.odd.shape[1]
+    base = sw.modes
+    half_sum = sw.half_sum
+    half_diff = sw.half_diff
+    _fold(split, modal, base)
+    _matmul(split.odd, base[:n_odd], half_sum)
+    _matmul(split.even, base[n_odd:], half_diff)
+    nm = slab_modal.shape[0]
+    per = blocks.shapes.shape[0]
+    n_slabs = a_slab.shape[0] // nm
+    _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
+    n = n_slabs * per
+    for i in range(n // 2):
+        mirror = n - 1 - i
+        col_i = (i // per) * n_batch
+        col_m = (mirror // per) * n_batch
+        slab_i = scratch[i % per]
+        slab_m = scratch[mirror % per]
+        for b in range(n_batch):
+            s = half_sum[i, b]
+            d = half_diff[i, b]
+            f_i = sign * (s + d - slab_i[col_i + b])
+            f_m = sign * (s - d - slab_m[col_m + b])
+            if kept:
+                f_i *= keep[i, b]
+                f_m *= keep[mirror, b]
+            slab_i[col_i + b] = f_i
+            slab_m[col_m + b] = f_m
+            half_sum[i, b] = f_i + f_m
+            half_diff[i, b] = f_i - f_m
+    _matmul(blocks.shapes_t, scratch, slab_modal)  # P^T F, slab by slab
+    for j in range(n_slabs):
+        col = j * n_batch
+        for m in range(nm):
+            row = slab_modal[m]
+            for b in range(n_batch):
+                a_slab[j * nm + m, b] += sign * row[col + b]
+    _matmul(split.odd_t, half_sum, base[:n_odd])
+    _matmul(split.even_t, half_diff, base[n_odd:])
+    for k in range(a_other.shape[0]):
+        r = split.fold_row[k]
+        if r < 0:
+            continue
+        sg = other_sign * split.fold_sign[k]
+        for b in range(n_batch):
+            a_other[k, b] += sg * base[r, b]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
