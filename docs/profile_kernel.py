@@ -26,10 +26,15 @@ from cmdea.model import _dof_major
 from cmdea_bench import _model
 
 _NO_FORCES = "        accelerations(X, V, A, contact, step, keep, data, members, work)\n"
-_SPLIT_DOC = '    """{} by the split\'s half-size products when it is exact."""\n'
-_TO_POINTS = _SPLIT_DOC.format("points = shapes @ modal,")
-_TO_MODES = _SPLIT_DOC.format("modal = shapes_t @ points,")
-_SLAB_SIDE = "    n_batch = points.shape[1]\n    nm = slab_modal.shape[0]\n"
+# The sine products of the one-pass couplings (integration._split_block_coupling), by their
+# lines. (Leaving out the slab-side products instead left a model that runs slower than the
+# whole kernel: a wrong model's numbers, not a cost; that variant is not listed.)
+_SINE_PRODUCTS = [
+    "    _matmul(split.odd, base[:n_odd], half_sum)\n",
+    "    _matmul(split.even, base[n_odd:], half_diff)\n",
+    "    _matmul(split.odd_t, half_sum, base[:n_odd])\n",
+    "    _matmul(split.even_t, half_diff, base[n_odd:])\n",
+]
 
 # (name, [(a line of integration.py, what replaces it)]); the difference of two rows is a part
 CUTS = [
@@ -39,9 +44,7 @@ CUTS = [
     ("+ free modal terms", [("    # Rail pads: compression force", None)]),
     ("+ rail pads", [("    # CA mortar: compression force", None)]),
     ("+ CA mortar: the whole kernel", []),
-    ("the whole kernel without the sine products", [(_TO_POINTS, _TO_POINTS + "    return\n"),
-                                                    (_TO_MODES, _TO_MODES + "    return\n")]),
-    ("the whole kernel without the slab sides", [(_SLAB_SIDE, _SLAB_SIDE + "    return\n")]),
+    ("the whole kernel without the sine products", [(line, "") for line in _SINE_PRODUCTS]),
 ]
 
 
