@@ -770,6 +770,21 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
 
 
 @njit(cache=True, fastmath=True, nogil=True)
+def _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab):  # pragma: no cover - compiled
+    """a_slab += sign P^T F, slab by slab: ``scratch`` holds the forces F at the points (points
+    per slab, slabs * batch); ``slab_modal`` is overwritten by the product."""
+    nm = slab_modal.shape[0]
+    n_batch = a_slab.shape[1]
+    _matmul(blocks.shapes_t, scratch, slab_modal)
+    for j in range(a_slab.shape[0] // nm):
+        col = j * n_batch
+        for m in range(nm):
+            row = slab_modal[m]
+            for b in range(n_batch):
+                a_slab[j * nm + m, b] += sign * row[col + b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
 def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, blocks, scratch,
                a_slab):  # pragma: no cover - compiled
     """The slab side of a uniform coupling, in place at its points.
@@ -797,13 +812,7 @@ def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, b
                         f *= keep[i, b]
                     points[i, b] = f
                     blk[col + b] = f
-        _matmul(blocks.shapes_t, scratch, slab_modal)  # P^T F, slab by slab
-        for j in range(n_slabs):
-            col = j * n_batch
-            for m in range(nm):
-                row = slab_modal[m]
-                for b in range(n_batch):
-                    a_slab[j * nm + m, b] += sign * row[col + b]
+        _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
         return
     for i in range(points.shape[0]):
         s0 = point_slab[i] * nm
@@ -864,13 +873,7 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
             slab_m[col_m + b] = f_m
             half_sum[i, b] = f_i + f_m
             half_diff[i, b] = f_i - f_m
-    _matmul(blocks.shapes_t, scratch, slab_modal)  # P^T F, slab by slab
-    for j in range(n_slabs):
-        col = j * n_batch
-        for m in range(nm):
-            row = slab_modal[m]
-            for b in range(n_batch):
-                a_slab[j * nm + m, b] += sign * row[col + b]
+    _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
     _matmul(split.odd_t, half_sum, base[:n_odd])
     _matmul(split.even_t, half_diff, base[n_odd:])
     for k in range(a_other.shape[0]):
