@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 from scipy.linalg import eigh
 
 from cmdea import contact, integration, track, vehicle
@@ -415,6 +414,8 @@ class CoupledModel:
             self._spline = None
             self.wheel_irregularity = np.zeros_like(self.wheel_x)
         else:
+            from scipy.interpolate import CubicSpline  # here: 0.4 s of a process's start
+
             self._spline = CubicSpline(self.irregularity_x, self.irregularity_z)
             self.wheel_irregularity = np.ascontiguousarray(self._spline(self.wheel_x))
 

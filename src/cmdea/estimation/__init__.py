@@ -19,8 +19,7 @@ The physics is a :class:`cmdea.model.CoupledModel`; every population is simulate
 batched call over just the samples its step needs.
 """
 
-from cmdea.estimation.estimator import METHODS, STARTS_FROM_IMPROVED, Estimator
-from cmdea.estimation.options import EstimationOptions, EstimationResult, PhaseRecord, Progress
+from cmdea.estimation.methods import METHODS, STARTS_FROM_IMPROVED
 
 __all__ = [
     "METHODS",
@@ -31,3 +30,22 @@ __all__ = [
     "PhaseRecord",
     "Progress",
 ]
+
+# The rest is imported when first asked for (PEP 562): a process that only needs the method
+# names (every command's parser, the workflow's scripts) then starts without the model, numba
+# and scipy, about 1 s of CPU each.
+_LAZY = {
+    "Estimator": "cmdea.estimation.estimator",
+    "EstimationOptions": "cmdea.estimation.options",
+    "EstimationResult": "cmdea.estimation.options",
+    "PhaseRecord": "cmdea.estimation.options",
+    "Progress": "cmdea.estimation.options",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

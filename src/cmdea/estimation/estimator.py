@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from cmdea.estimation.methods import METHODS, STARTS_FROM_IMPROVED
 from cmdea.estimation.options import EstimationResult
 from cmdea.estimation.phased import improved
 from cmdea.estimation.refined import refine
@@ -13,10 +14,6 @@ from cmdea.estimation.regular import regular
 from cmdea.estimation.robust import pass_data, robust
 from cmdea.estimation.windows import PassWindows
 from cmdea.model import CoupledModel
-
-METHODS = ("improved", "regular", "refined", "robust")
-# The methods that begin with the improved estimate and may be given it (``start``).
-STARTS_FROM_IMPROVED = ("refined", "robust")
 
 # A reference pass for the robust method: (model of its pass, measured signal, known damage),
 # and optionally the m at the start of its model's pass that only settle the train (default 0).

@@ -42,7 +42,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_toeplitz
 from scipy.optimize import lsq_linear
-from scipy.signal import lfilter
 
 from cmdea.calibration import Calibration, Nuisance
 from cmdea.estimation.options import EstimationOptions, PhaseRecord, Progress
@@ -304,6 +303,8 @@ def prewhiten(a: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
     """The AR whitening filter 1 - sum a_k z^-k applied along axis 0."""
     if coefficients.size == 0:
         return a
+    from scipy.signal import lfilter  # here: scipy.signal adds 0.4 s to every process's start
+
     return lfilter(np.concatenate([[1.0], -coefficients]), [1.0], a, axis=0)
 
 

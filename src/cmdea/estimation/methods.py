@@ -1,0 +1,7 @@
+"""The estimators' names, apart from their code: the command line and the workflow read them
+to check and list methods, and need not import the estimators (the model, numba, scipy) for it.
+"""
+
+METHODS = ("improved", "regular", "refined", "robust")
+# The methods that begin with the improved estimate and may be given it (``start``).
+STARTS_FROM_IMPROVED = ("refined", "robust")
