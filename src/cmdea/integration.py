@@ -362,6 +362,14 @@ def _fold(split, modal, base):  # pragma: no cover - compiled
     base modes (one each, sign +1, ``_fold_map``), the modes above fold onto them."""
     n_batch = modal.shape[1]
     n_base = base.shape[0]  # min(points, modes)
+    if n_batch == 1:  # without the loop over the batch, whose overhead is paid at every row
+        for k in range(n_base):
+            base[split.fold_row[k], 0] = modal[k, 0]
+        for k in range(n_base, modal.shape[0]):
+            r = split.fold_row[k]
+            if r >= 0:
+                base[r, 0] += split.fold_sign[k] * modal[k, 0]
+        return
     for k in range(n_base):
         r = split.fold_row[k]
         for b in range(n_batch):
@@ -660,20 +668,22 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
 
-    # Free modal terms, and the wheel loads on the rail (for a batch, one product).
-    if n_batch > 1:
+    # Free modal terms, and the wheel loads on the rail (for a batch, one product). Where the
+    # coefficients are scalars, one flat loop over the contiguous block (``_combine``): a loop
+    # over rows around one over the batch pays its overhead at every row.
+    if n_batch == 1:
+        for k in range(n_rail):
+            f = -data.rail_omega2[k] * q_rail[k, 0]
+            for j in range(N_WHEELS):
+                f += contact[j, 0] * sin_table[j, k]
+            a_rail[k, 0] = f
+    else:
         _matmul(sin_table.T, contact, a_rail)
-    for k in range(n_rail):
-        w2 = data.rail_omega2[k]
-        for b in range(n_batch):
-            if n_batch == 1:
-                f = -w2 * q_rail[k, b]
-                for j in range(N_WHEELS):
-                    f += contact[j, b] * sin_table[j, k]
-                a_rail[k, b] = f
-            else:
+        for k in range(n_rail):
+            w2 = data.rail_omega2[k]
+            for b in range(n_batch):
                 a_rail[k, b] -= w2 * q_rail[k, b]
-            work_rail[k, b] = pad_k * q_rail[k, b] + pad_c * v_rail[k, b]
+    _combine(pad_k, q_rail, pad_c, v_rail, work_rail)
     # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
     # for the slab-side products; loops over slab and mode, since an integer division of the
     # DOF index costs more than the rest of the loop body.
@@ -685,12 +695,28 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 a_slab[q, b] = -w2 * q_slab[q, b]
                 slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]
                 slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
-    for k in range(n_support):
-        w2 = data.support_omega2[k]
-        dk = data.support_damping[k]
-        for b in range(n_batch):
-            a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
-            work_support[k, b] = ca_k * q_sup[k, b] + ca_c * v_sup[k, b]
+    if n_batch == 1:
+        for k in range(n_support):
+            a_sup[k, 0] = -data.support_omega2[k] * q_sup[k, 0] - data.support_damping[k] * \
+                v_sup[k, 0]
+    else:
+        for k in range(n_support):
+            w2 = data.support_omega2[k]
+            dk = data.support_damping[k]
+            for b in range(n_batch):
+                a_sup[k, b] = -w2 * q_sup[k, b] - dk * v_sup[k, b]
+    _combine(ca_k, q_sup, ca_c, v_sup, work_support)
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _combine(a, x, b, y, out):  # pragma: no cover - compiled
+    """out = a x + b y (scalars a, b; C-contiguous arrays of one shape) in one flat loop."""
+    n = out.size
+    xf = x.reshape(n)
+    yf = y.reshape(n)
+    of = out.reshape(n)
+    for i in range(n):
+        of[i] = a * xf[i] + b * yf[i]
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -776,6 +802,11 @@ def _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab):  # pragma: no c
     nm = slab_modal.shape[0]
     n_batch = a_slab.shape[1]
     _matmul(blocks.shapes_t, scratch, slab_modal)
+    if n_batch == 1:
+        for j in range(a_slab.shape[0] // nm):
+            for m in range(nm):
+                a_slab[j * nm + m, 0] += sign * slab_modal[m, j]
+        return
     for j in range(a_slab.shape[0] // nm):
         col = j * n_batch
         for m in range(nm):
@@ -850,29 +881,8 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
     _fold(split, modal, base)
     _matmul(split.odd, base[:n_odd], half_sum)
     _matmul(split.even, base[n_odd:], half_diff)
-    nm = slab_modal.shape[0]
-    per = blocks.shapes.shape[0]
-    n_slabs = a_slab.shape[0] // nm
     _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
-    n = n_slabs * per
-    for i in range(n // 2):
-        mirror = n - 1 - i
-        col_i = (i // per) * n_batch
-        col_m = (mirror // per) * n_batch
-        slab_i = scratch[i % per]
-        slab_m = scratch[mirror % per]
-        for b in range(n_batch):
-            s = half_sum[i, b]
-            d = half_diff[i, b]
-            f_i = sign * (s + d - slab_i[col_i + b])
-            f_m = sign * (s - d - slab_m[col_m + b])
-            if kept:
-                f_i *= keep[i, b]
-                f_m *= keep[mirror, b]
-            slab_i[col_i + b] = f_i
-            slab_m[col_m + b] = f_m
-            half_sum[i, b] = f_i + f_m
-            half_diff[i, b] = f_i - f_m
+    _pairs(half_sum, half_diff, scratch, keep, sign, kept, blocks.shapes.shape[0])
     _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
     _matmul(split.odd_t, half_sum, base[:n_odd])
     _matmul(split.even_t, half_diff, base[n_odd:])
@@ -881,8 +891,60 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
         if r < 0:
             continue
         sg = other_sign * split.fold_sign[k]
+        if n_batch == 1:
+            a_other[k, 0] += sg * base[r, 0]
+            continue
         for b in range(n_batch):
             a_other[k, b] += sg * base[r, b]
+
+
+@njit(cache=True, fastmath=True, nogil=True)
+def _pairs(half_sum, half_diff, scratch, keep, sign, kept, per):  # pragma: no cover - compiled
+    """The loop over the mirrored pairs (i, N-1-i) of :func:`_split_block_coupling`.
+
+    Point i is point i % per of slab i // per, counted along instead of divided (an integer
+    division by a value known only at run time costs more than the pair's arithmetic); a
+    single member skips the loop over the batch, whose overhead is paid at every pair.
+    """
+    n_batch = half_sum.shape[1]
+    n = 2 * half_sum.shape[0]
+    p_i, j_i = 0, 0  # point i: its place on its slab, its slab
+    p_m, j_m = (n - 1) % per, (n - 1) // per  # point N-1-i likewise
+    for i in range(n // 2):
+        mirror = n - 1 - i
+        if n_batch == 1:
+            s = half_sum[i, 0]
+            d = half_diff[i, 0]
+            f_i = sign * (s + d - scratch[p_i, j_i])
+            f_m = sign * (s - d - scratch[p_m, j_m])
+            if kept:
+                f_i *= keep[i, 0]
+                f_m *= keep[mirror, 0]
+            scratch[p_i, j_i] = f_i
+            scratch[p_m, j_m] = f_m
+            half_sum[i, 0] = f_i + f_m
+            half_diff[i, 0] = f_i - f_m
+        else:
+            col_i = j_i * n_batch
+            col_m = j_m * n_batch
+            for b in range(n_batch):
+                s = half_sum[i, b]
+                d = half_diff[i, b]
+                f_i = sign * (s + d - scratch[p_i, col_i + b])
+                f_m = sign * (s - d - scratch[p_m, col_m + b])
+                if kept:
+                    f_i *= keep[i, b]
+                    f_m *= keep[mirror, b]
+                scratch[p_i, col_i + b] = f_i
+                scratch[p_m, col_m + b] = f_m
+                half_sum[i, b] = f_i + f_m
+                half_diff[i, b] = f_i - f_m
+        p_i += 1
+        if p_i == per:
+            p_i, j_i = 0, j_i + 1
+        p_m -= 1
+        if p_m < 0:
+            p_m, j_m = per - 1, j_m - 1
 
 
 @njit(cache=True, fastmath=True, nogil=True)
@@ -900,6 +962,13 @@ def zhai_run(
     n_dof, n_batch = X.shape
     h2 = h * h
     r = 0
+    # The update is elementwise: one flat loop over the contiguous state, not a loop over DOFs
+    # around one over the batch (whose trip count, 1 for a single member, costs its overhead
+    # at every DOF).
+    x_flat = X.reshape(n_dof * n_batch)
+    v_flat = V.reshape(n_dof * n_batch)
+    a_flat = A.reshape(n_dof * n_batch)
+    a_prev_flat = A_prev.reshape(n_dof * n_batch)
     for n in range(n_steps):
         if first_step:
             ps, ph = 0.0, 0.0
@@ -909,12 +978,11 @@ def zhai_run(
         c_ap = ps * h2
         d_a = (1.0 + ph) * h
         d_ap = ph * h
-        for i in range(n_dof):
-            for b in range(n_batch):
-                ai = A[i, b]
-                X[i, b] += V[i, b] * h + c_a * ai - c_ap * A_prev[i, b]
-                V[i, b] += d_a * ai - d_ap * A_prev[i, b]
-                A_prev[i, b] = ai
+        for i in range(n_dof * n_batch):
+            ai = a_flat[i]
+            x_flat[i] += v_flat[i] * h + c_a * ai - c_ap * a_prev_flat[i]
+            v_flat[i] += d_a * ai - d_ap * a_prev_flat[i]
+            a_prev_flat[i] = ai
         first_step = False
         step = step0 + n + 1
         accelerations(X, V, A, contact, step, keep, data, members, work)
