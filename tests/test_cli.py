@@ -315,3 +315,14 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path):
     with hdf5io.atomic_path(target) as tmp:
         tmp.write_text("whole")
     assert target.read_text() == "whole" and len(list((tmp_path / "sub").iterdir())) == 1
+
+
+def test_parser_and_method_names_start_without_the_model():
+    """A command's parser and the method names (what every workflow script imports) must not
+    load the model, numba or scipy: ~1 s of CPU at the start of each of the study's jobs."""
+    code = (
+        "import sys, cmdea.cli; cmdea.cli.build_parser(); from cmdea.estimation import METHODS; "
+        "print(' '.join(m for m in ('cmdea.model', 'numba', 'scipy') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
