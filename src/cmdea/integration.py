@@ -697,8 +697,8 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 slab_ca[m, j * n_batch + b] = ca_k * q_slab[q, b] + ca_c * v_slab[q, b]
     if n_batch == 1:
         for k in range(n_support):
-            a_sup[k, 0] = -data.support_omega2[k] * q_sup[k, 0] - data.support_damping[k] * \
-                v_sup[k, 0]
+            a_sup[k, 0] = (-data.support_omega2[k] * q_sup[k, 0]
+                           - data.support_damping[k] * v_sup[k, 0])
     else:
         for k in range(n_support):
             w2 = data.support_omega2[k]
