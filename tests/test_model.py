@@ -32,6 +32,37 @@ def test_mean_contact_force_equals_static_wheel_load(smooth_model):
     assert np.all(np.abs(mean / expected - 1) < 0.005), mean / expected
 
 
+def test_linear_matrices_are_the_written_out_sums_for_every_damage(short_params):
+    """M, K and C of any damage vector are the sums written out here from the track operators
+    (self-consistency of the parts the model keeps between calls: the same bits), whatever was
+    asked for before and whatever the caller did to the arrays it got."""
+    model = CoupledModel(short_params, 300.0)
+    P, Q = model.track_operators()
+    lay, n = model.layout, model.geometry.n_units
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        d = rng.random(n) * (rng.random(n) < 0.4)
+        keep = (1.0 - d)[model.ca_unit]
+        mass, K, C = model.linear_matrices(d)
+        K_ref = np.zeros_like(K)
+        C_ref = np.zeros_like(C)
+        K_ref[:10, :10] = model.vehicle_k
+        C_ref[:10, :10] = model.vehicle_c
+        K_ref[10:, 10:] += np.diag(np.concatenate(
+            [model.rail_omega2, np.tile(model.slab_omega2, model.geometry.slabs),
+             model.support_omega2]))
+        C_ref[lay.support, lay.support] += np.diag(model.support_damping)
+        K_ref += (P.T * model.pad_k) @ P + (Q.T * (keep * model.ca_k)) @ Q
+        C_ref += (P.T * model.pad_c) @ P + (Q.T * (keep * model.ca_c)) @ Q
+        assert np.array_equal(K, K_ref)
+        assert np.array_equal(C, C_ref)
+        assert np.array_equal(mass[:10], model.vehicle_mass) and np.all(mass[10:] == 1.0)
+        _, K_static, no_c = model.linear_matrices(d, damping=False)
+        assert np.array_equal(K_static, K_ref) and no_c is None
+        for a in (mass, K, C, K_static):  # a caller's changes stay its own
+            a[:] = 0.0
+
+
 def _rail_deflection_under_load(model: CoupledModel, x0: float, load: float) -> float:
     """Static rail deflection at x0 under a point load (track only, no vehicle)."""
     _, K, _ = model.linear_matrices()

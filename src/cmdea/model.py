@@ -241,6 +241,32 @@ class DofLayout:
         return slice(self.i_support, self.n_dof)
 
 
+@dataclass(frozen=True)
+class _LinearParts:
+    """What no degree of the mortar changes in K and C: the mass diagonal; for K and C the
+    base (the vehicle block and the modal diagonals) and the pads' P^T diag(value) P; and Q."""
+
+    mass: np.ndarray
+    k: tuple[np.ndarray, np.ndarray]
+    c: tuple[np.ndarray, np.ndarray]
+    ca_operator: np.ndarray
+
+
+def _assemble(part: tuple[np.ndarray, np.ndarray], Q: np.ndarray, ca_value: np.ndarray
+              ) -> np.ndarray:
+    """base + (pads + Q^T diag(ca_value) Q), in the order of the sum it replaces (same bits).
+
+    Q keeps its full width: a product over only the slab and support columns its points
+    touch is 1.7 ms a solve faster but rounds differently (OpenBLAS blocks by shape), so the
+    static state would not be the same bits.
+    """
+    base, pads = part
+    coupling = pads + (Q.T * ca_value) @ Q
+    K = base.copy()
+    K += coupling
+    return K
+
+
 def rail_modes(
     n_rail: int, pad_x: np.ndarray, length: float, tp: TrackParameters
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -545,6 +571,7 @@ class CoupledModel:
         )
         self.pad_rail_shapes_t = np.ascontiguousarray(self.pad_rail_shapes.T)
         self.layout = DofLayout(n_rail, self.geometry.slabs, self.n_slab_modes, self.n_support)
+        self._linear_cache = None  # the parts of K and C that no degree changes
 
     def _kernel_data(self) -> KernelData:
         """The compiled kernel's view of the model (the one place it is assembled)."""
@@ -621,27 +648,41 @@ class CoupledModel:
         Q[:, lay.support] = -self.ca_support_shapes
         return P, Q
 
-    def linear_matrices(self, damage: np.ndarray | None = None):
-        """Mass diagonal, stiffness and damping of the model without the contact (dense)."""
+    def linear_matrices(self, damage: np.ndarray | None = None, damping: bool = True):
+        """Mass diagonal, stiffness and damping of the model without the contact (dense).
+
+        ``damping=False`` leaves C out (None): statics need K alone.
+        """
         keep = self._keep(damage)[0]
-        P, Q = self.track_operators()
-        lay = self.layout
-        n_dof = lay.n_dof
-        mass = np.ones(n_dof)
-        mass[:N_VEHICLE] = self.vehicle_mass
-        K = np.zeros((n_dof, n_dof))
-        C = np.zeros((n_dof, n_dof))
-        K[:N_VEHICLE, :N_VEHICLE] = self.vehicle_k
-        C[:N_VEHICLE, :N_VEHICLE] = self.vehicle_c
-        diag = np.concatenate(
-            [self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs), self.support_omega2]
-        )
-        K[N_VEHICLE:, N_VEHICLE:] += np.diag(diag)
-        C[lay.support, lay.support] += np.diag(self.support_damping)
-        # (P^T * k) @ P is sum_i k_i p_i p_i^T; for one k it is k P^T P with the same rounding.
-        K += (P.T * self.pad_k) @ P + (Q.T * (keep * self.ca_k)) @ Q
-        C += (P.T * self.pad_c) @ P + (Q.T * (keep * self.ca_c)) @ Q
-        return mass, K, C
+        parts = self._linear_parts()
+        K = _assemble(parts.k, parts.ca_operator, keep * self.ca_k)
+        C = _assemble(parts.c, parts.ca_operator, keep * self.ca_c) if damping else None
+        return parts.mass.copy(), K, C
+
+    def _linear_parts(self) -> _LinearParts:
+        """The parts of M, K and C that no degree changes, built at the first call (a static
+        solution then forms one product, K alone: 17 -> 7 ms on the bench's model)."""
+        if self._linear_cache is None:
+            P, Q = self.track_operators()
+            lay = self.layout
+            n_dof = lay.n_dof
+            mass = np.ones(n_dof)
+            mass[:N_VEHICLE] = self.vehicle_mass
+            K = np.zeros((n_dof, n_dof))
+            C = np.zeros((n_dof, n_dof))
+            K[:N_VEHICLE, :N_VEHICLE] = self.vehicle_k
+            C[:N_VEHICLE, :N_VEHICLE] = self.vehicle_c
+            diag = np.concatenate(
+                [self.rail_omega2, np.tile(self.slab_omega2, self.geometry.slabs),
+                 self.support_omega2]
+            )
+            K[N_VEHICLE:, N_VEHICLE:] += np.diag(diag)
+            C[lay.support, lay.support] += np.diag(self.support_damping)
+            # (P^T * k) @ P is sum_i k_i p_i p_i^T; for one k it is k P^T P with the same rounding.
+            self._linear_cache = _LinearParts(
+                mass, (K, (P.T * self.pad_k) @ P), (C, (P.T * self.pad_c) @ P), Q
+            )
+        return self._linear_cache
 
     def stability(self, damage: np.ndarray | None = None) -> tuple[float, float]:
         """(omega_max in rad/s, stability ratio) of the linearised coupled system.
@@ -718,7 +759,7 @@ class CoupledModel:
         """
         from scipy.linalg import lu_factor, lu_solve
 
-        _, K, _ = self.linear_matrices(unit_damage)
+        _, K, _ = self.linear_matrices(unit_damage, damping=False)
         kh = contact.hertz_tangent_stiffness(self.static_wheel_load, self.hertz_g)
         fg = np.zeros(self.n_dof)
         fg[:N_VEHICLE] = self.vehicle_gravity
