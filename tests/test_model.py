@@ -10,7 +10,7 @@ from scipy.linalg import eig
 
 from cmdea import contact, vehicle
 from cmdea.disengagement import effect_index, full_damage
-from cmdea.model import CoupledModel, ModelError, zhai_stability_limit
+from cmdea.model import CoupledModel, ModelError, zhai_stability_limit, zhai_stability_limits
 
 
 def test_static_equilibrium_is_at_rest(smooth_model):
@@ -280,6 +280,30 @@ def test_force_evaluation_matches_assembled_matrices(smooth_model):
 def test_zhai_limit_of_an_undamped_mode_is_two():
     assert zhai_stability_limit(0.0) == pytest.approx(2.0, abs=1e-6)
     assert zhai_stability_limit(0.05) < 1.9
+
+
+def test_zhai_limits_bisected_together_are_those_bisected_one_at_a_time():
+    """The stacked bisection gives, bit for bit, the one-mode bisection written out here
+    (self-consistency), and a damped mode's limit is where its spectral radius crosses 1."""
+
+    def radius(w, zeta, psi=0.5, phi=0.5):
+        t = np.array([[1, 1, 0.5 + psi, -psi], [0, 1, 1 + phi, -phi], [0, 0, 0, 0],
+                      [0, 0, 1, 0]], dtype=float)
+        t[2] = -(w**2) * t[0] - 2 * zeta * w * t[1]
+        return np.max(np.abs(np.linalg.eigvals(t)))
+
+    def one_at_a_time(zeta):
+        lo, hi = 1e-3, 2.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if radius(mid, zeta) <= 1.0 + 1e-9 else (lo, mid)
+        return lo
+
+    zetas = np.concatenate([np.linspace(0.0, 0.6, 25), [0.0123456789, 1.0]])
+    limits = zhai_stability_limits(zetas)
+    assert limits.tolist() == [one_at_a_time(round(z, 6)) for z in zetas]
+    for z, w in zip(zetas, limits, strict=True):
+        assert radius(0.999 * w, z) <= 1.0 + 1e-9 < radius(min(1.001 * w, 2.0), z)
 
 
 def test_unstable_rail_modes_are_refused_and_really_unstable(short_params):

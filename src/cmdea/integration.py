@@ -691,6 +691,11 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
         for m in range(n_slab_modes):
             q = j * n_slab_modes + m
             w2 = data.slab_omega2[m]
+            if n_batch == 1:
+                a_slab[q, 0] = -w2 * q_slab[q, 0]
+                slab_pad[m, j] = pad_k * q_slab[q, 0] + pad_c * v_slab[q, 0]
+                slab_ca[m, j] = ca_k * q_slab[q, 0] + ca_c * v_slab[q, 0]
+                continue
             for b in range(n_batch):
                 a_slab[q, b] = -w2 * q_slab[q, b]
                 slab_pad[m, j * n_batch + b] = pad_k * q_slab[q, b] + pad_c * v_slab[q, b]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import eigh
@@ -144,28 +143,34 @@ def zhai_stability_limit(zeta: float, psi: float = 0.5, phi: float = 0.5) -> flo
     Found by bisection on the spectral radius of the method's amplification matrix for
     x'' + 2 zeta omega x' + omega^2 x = 0 (2.0 when zeta = 0).
     """
-    zeta = float(np.clip(zeta, 0.0, 1.0))
-    return _zhai_limit_cached(round(zeta, 6), psi, phi)
+    return float(zhai_stability_limits(np.array([zeta]), psi, phi)[0])
 
 
-@lru_cache(maxsize=4096)
-def _zhai_limit_cached(zeta: float, psi: float, phi: float) -> float:
-    def radius(w):
-        t = np.array(
-            [[1, 1, 0.5 + psi, -psi], [0, 1, 1 + phi, -phi], [0, 0, 0, 0], [0, 0, 1, 0]],
-            dtype=float,
-        )
-        t[2] = -(w**2) * t[0] - 2 * zeta * w * t[1]
-        return np.max(np.abs(np.linalg.eigvals(t)))
+_ZHAI_LIMITS: dict[tuple[float, float, float], float] = {}  # (zeta to 1e-6, psi, phi) -> limit
 
-    lo, hi = 1e-3, 2.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if radius(mid) <= 1.0 + 1e-9:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+
+def zhai_stability_limits(zetas: np.ndarray, psi: float = 0.5, phi: float = 0.5) -> np.ndarray:
+    """:func:`zhai_stability_limit` of each damping ratio; those not known yet are bisected
+    together, one stack of 4 x 4 eigenvalue problems per step (a model's stability check
+    meets about 160 ratios: 0.18 s one at a time)."""
+    keys = [(round(float(np.clip(z, 0.0, 1.0)), 6), psi, phi) for z in np.ravel(zetas)]
+    missing = sorted({k for k in keys if k not in _ZHAI_LIMITS})
+    if missing:
+        zeta = np.array([k[0] for k in missing])
+        row0 = np.array([1.0, 1.0, 0.5 + psi, -psi])
+        row1 = np.array([0.0, 1.0, 1.0 + phi, -phi])
+        t = np.zeros((zeta.size, 4, 4))
+        t[:, 0], t[:, 1], t[:, 3, 2] = row0, row1, 1.0
+        lo, hi = np.full(zeta.size, 1e-3), np.full(zeta.size, 2.0)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            square = np.array([w**2 for w in mid])  # as a float's w**2 (libm pow)
+            t[:, 2] = -square[:, None] * row0 - (2 * zeta * mid)[:, None] * row1
+            stable = np.max(np.abs(np.linalg.eigvals(t)), axis=1) <= 1.0 + 1e-9
+            lo = np.where(stable, mid, lo)
+            hi = np.where(stable, hi, mid)
+        _ZHAI_LIMITS.update(zip(missing, lo.tolist(), strict=True))
+    return np.array([_ZHAI_LIMITS[k] for k in keys])
 
 
 def _stability(mass, K, C, h, n_top: int = 12, vehicle_dofs=None) -> tuple[float, float]:
@@ -188,11 +193,10 @@ def _stability(mass, K, C, h, n_top: int = 12, vehicle_dofs=None) -> tuple[float
     w2, vecs = eigh(Ks, subset_by_index=[n - top, n - 1])
     omega = np.sqrt(np.clip(w2, 0.0, None))
     ratio = 0.0
-    for i in range(top):
-        if omega[i] <= 0:
-            continue
-        zeta = float(vecs[:, i] @ Cs @ vecs[:, i]) / (2 * omega[i])
-        ratio = max(ratio, h * omega[i] / zhai_stability_limit(zeta))
+    moving = [i for i in range(top) if omega[i] > 0]
+    zeta = [float(vecs[:, i] @ Cs @ vecs[:, i]) / (2 * omega[i]) for i in moving]
+    for i, limit in zip(moving, zhai_stability_limits(np.array(zeta)), strict=True):
+        ratio = max(ratio, h * omega[i] / limit)
     return float(omega[-1]), float(ratio)
 
 
