@@ -1,0 +1,56 @@
+"""The compiled kernel gives the same bits whether a process compiles it or loads it from
+numba's cache (the standard: same inputs and seed, same bits out). A study's first jobs
+compile, the rest load. Before the force evaluation was inlined into the time-step loop the
+two differed: on the bench's model, members 1-8 of a batch of ten by up to 2.7e-13 of the
+maximum, members 9-10 and a single member not; this test failed there (checked)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from tests.conftest import SHORT_TRACK
+
+_PASS = f"""
+import sys
+import numpy as np
+from threadpoolctl import threadpool_limits
+threadpool_limits(1)
+from cmdea.config import load_config, model_parameters
+from cmdea.irregularity import sample_profile
+from cmdea.model import CoupledModel
+params = model_parameters(load_config(overrides={SHORT_TRACK!r}))
+x, z = sample_profile("china", params.geometry.length, params.irregularity_spacing,
+                      np.random.default_rng(0))
+model = CoupledModel(params, 300.0, x, z)
+rng = np.random.default_rng(5)
+damage = np.zeros((10, model.geometry.n_units))
+for row in damage:
+    row[rng.integers(0, row.size, 4)] = rng.random(4)
+start = model.static_state(damage)
+np.save(sys.argv[1], np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
+                                model.simulate(damage, start).wheel_acceleration]))
+"""
+
+
+def _cache_files(cache) -> dict:
+    return {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.suffix in (".nbi", ".nbc")}
+
+
+def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
+    cache = tmp_path / "numba_cache"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "OPENBLAS_NUM_THREADS": "1"}
+    outputs = []
+    for run in ("compiled", "loaded"):
+        out = tmp_path / f"{run}.npy"
+        subprocess.run([sys.executable, "-c", _PASS, str(out)], env=env, check=True,
+                       capture_output=True)
+        outputs.append(np.load(out))
+        if run == "compiled":
+            written = _cache_files(cache)
+            assert written, "the first process wrote no cache"
+    assert _cache_files(cache) == written, "the second process compiled instead of loading"
+    assert np.array_equal(outputs[0], outputs[1])
