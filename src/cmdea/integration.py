@@ -724,7 +724,7 @@ def _combine(a, x, b, y, out):  # pragma: no cover - compiled
         of[i] = a * xf[i] + b * yf[i]
 
 
-# Inlined (numba IR) into the time-step loop, with _shared_terms: a pass of one member 1.12x
+# Inlined (numba IR) into the time-step loop, with _shared_terms: a pass of one member ~5 %
 # faster (what entering the force evaluation cost at every step), and a process that loads the
 # kernel from the cache gets the bits of one that compiles it (tests/test_kernel_cache.py).
 @njit(cache=True, fastmath=True, nogil=True, inline="always")
