@@ -665,7 +665,7 @@ class CoupledModel:
 
     def _linear_parts(self) -> _LinearParts:
         """The parts of M, K and C that no degree changes, built at the first call (a static
-        solution then forms one product, K alone: 17 -> 7 ms on the bench's model)."""
+        solution then forms one product, K alone: 17 -> 8 ms on the bench's model)."""
         if self._linear_cache is None:
             P, Q = self.track_operators()
             lay = self.layout
