@@ -256,6 +256,16 @@ estimation:
     value: true
     unit: "-"
     source: "paper Sec. 3.3: the first seed is [0, 0]; if it is the best, the phase ends with it"
+  ga_precision:
+    value: double
+    unit: "-"
+    source: >-
+      precision of the sine products in the improved and regular methods' GA simulations;
+      single: 1.1x faster improved runs (README, "Speed"), the wheel acceleration about 1e-6 of
+      its maximum away and rough in the degrees at that level, which a GA's comparisons do not
+      see; the refined and robust fits and every state handed over stay in double, since
+      finite differences would see it (single everywhere: the refined E of the bench's case
+      rose from 1.8e-7 to 1.1e-3); double keeps the paper's study as it was
   refine_colour_spacing:
     value: 25
     unit: "-"

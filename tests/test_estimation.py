@@ -121,6 +121,39 @@ def test_regular_ga_runs_on_the_whole_pass(rough_model, options, damaged_case):
     assert np.all(np.diff(result.phases[0].best_objective) <= 0)
 
 
+def test_the_ga_methods_simulate_in_the_configured_precision(rough_model, options,
+                                                            damaged_case, monkeypatch):
+    """estimation.ga_precision reaches the GA's population simulations of the improved and
+    regular methods, and only them: the lead-in, the states handed over and the refined fit
+    run in double."""
+    import dataclasses
+
+    calls = []
+    simulate = rough_model.simulate
+
+    def spy(damage=None, state=None, n_samples=None, precision="double"):
+        calls.append((np.atleast_2d(damage).shape[0], precision))
+        return simulate(damage, state, n_samples, precision)
+
+    monkeypatch.setattr(rough_model, "simulate", spy)
+    _, measured = damaged_case
+    short = dataclasses.replace(options, ga_precision="single",
+                                ga=dataclasses.replace(options.ga, max_generations=2))
+    doubles = {}
+    for method in ("improved", "regular", "refined"):
+        calls.clear()
+        result = Estimator(rough_model, measured, options=short).run(
+            method, np.random.default_rng(0))
+        assert {p for _, p in calls} == {"single", "double"}
+        doubles[method] = [size for size, p in calls if p == "double"]
+        if method == "improved":  # the lead-in and the four hand-overs between five phases
+            assert len(result.phases) == 5 and doubles[method] == [1] * 5
+        if method == "regular":  # the lead-in
+            assert doubles[method] == [1]
+    # refined: its GA start as improved, then its fit's passes and Jacobian batches in double
+    assert len(doubles["refined"]) > 5 and max(doubles["refined"]) > 1
+
+
 def test_bad_estimation_input_is_refused(rough_model, options):
     measured = np.zeros(rough_model.n_samples)
     measured[10] = np.nan
@@ -180,6 +213,8 @@ def test_new_settings_are_read_and_checked():
         ("refine_jacobian_reuse_decrease", 1.5),
         ("healthy_prior_rounds", 1.5),
         ("blend_alpha", -1.0),
+        ("ga_precision", "half"),
+        ("ga_precision", 32),
     ]:
         with pytest.raises(ConfigError, match=f"^estimation.{key}"):
             estimation_options(load_config(overrides={"estimation": {key: value}}))

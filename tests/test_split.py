@@ -169,3 +169,29 @@ def test_one_pass_coupling_equals_the_dense_products(smooth_model, coupling, n_b
     want_other = a_other0 + other_sign * shapes.T @ force
     assert np.abs(a_slab - want_slab).max() <= 1e-12 * np.abs(want_slab).max()
     assert np.abs(a_other - want_other).max() <= 1e-12 * np.abs(want_other).max()
+
+
+def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
+    """``precision="single"``: the four sine products in float32, the rest in double. A
+    self-consistency check against the double-precision pass (which the physics checks
+    cover): another computation (the bits differ), within the rounding of float32 products
+    (measured 4e-7 of the maximum for one member and 1.5e-6 for a batch of ten on the bench's
+    track; bound 1e-5, where a wrong fold, sign or half would be of order 1), the same bits
+    from the same inputs, and the double path untouched."""
+    from cmdea.model import ModelError
+
+    rng = np.random.default_rng(3)
+    n = rough_model.geometry.n_units
+    damage = np.where(rng.random((3, n)) < 0.3, rng.random((3, n)), 0.0)
+    double = rough_model.simulate(damage).wheel_acceleration
+    single = rough_model.simulate(damage, precision="single").wheel_acceleration
+    scale = np.abs(double).max()
+    assert 0 < np.abs(single - double).max() <= 1e-5 * scale
+    assert np.array_equal(single, rough_model.simulate(damage, precision="single")
+                          .wheel_acceleration)
+    assert np.array_equal(double, rough_model.simulate(damage).wheel_acceleration)
+    data = rough_model._kernel_data_in("single")
+    assert data.rail_split.odd.dtype == np.float32 and data.support_split.even_t.dtype == np.float32
+    assert rough_model._data.rail_split.odd.dtype == np.float64
+    with pytest.raises(ModelError, match="^precision: 'half' is not one of double, single"):
+        rough_model.simulate(damage, precision="half")

@@ -324,6 +324,10 @@ def estimation_options(config: dict, max_generations: int | None = None):
             if not isinstance(value, bool):
                 raise ConfigError(f"{where}: {value!r} must be true or false")
             return value
+        if kind == "str":
+            if not isinstance(value, str):
+                raise ConfigError(f"{where}: {value!r} must be text")
+            return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: {value!r} must be a number")
         if kind == "int":
@@ -333,7 +337,8 @@ def estimation_options(config: dict, max_generations: int | None = None):
         return float(value)
 
     def settings(cls) -> dict:
-        # The fields' annotations name the kind ("int", "float", "bool"; strings when postponed).
+        # The fields' annotations name the kind ("int", "float", "bool", "str"; strings when
+        # postponed).
         kinds = {f.name: f.type if isinstance(f.type, str) else f.type.__name__
                  for f in dataclasses.fields(cls) if f.name not in ("ga", "calibrate")}
         return {name: typed(name, kind) for name, kind in kinds.items()}

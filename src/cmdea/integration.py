@@ -68,7 +68,9 @@ class SlabBlocks(NamedTuple):
 
 
 class SplitWork(NamedTuple):
-    """Scratch of one split coupling: base-mode amplitudes, half-point sums and differences."""
+    """Scratch of one split coupling: base-mode amplitudes, half-point sums and differences,
+    in the precision of the split's shapes (:func:`single_precision_split`); what is read from
+    them is computed on in double."""
 
     modes: np.ndarray  # (base modes, batch): the odd ones (1, 3, ...) first, then the even
     half_sum: np.ndarray  # (N/2, batch)
@@ -119,6 +121,21 @@ def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineS
     return split
 
 
+def single_precision_split(split: SineSplit) -> SineSplit:
+    """The split with its four shape blocks in single precision (float32), for a faster,
+    rougher force evaluation: its products run in single precision (twice the numbers per
+    vector instruction, half the memory), the rest of the time step in double. The shapes
+    and the modal amplitudes they multiply are then rounded to 6e-8; the wheel acceleration
+    moves by about 1e-6 of its maximum, but it is no longer smooth in the degrees at that
+    level, which a finite-difference Jacobian sees (README, "Speed"). A dense fallback
+    (``exact`` False) is returned as it is."""
+    if not split.exact:
+        return split
+    f32 = np.float32
+    return split._replace(odd=split.odd.astype(f32), even=split.even.astype(f32),
+                          odd_t=split.odd_t.astype(f32), even_t=split.even_t.astype(f32))
+
+
 def dense_from_split(split: SineSplit, n_points: int) -> np.ndarray:
     """The (points x modes) shapes the split stands for (the check of ``sine_split``)."""
     half = n_points // 2
@@ -154,11 +171,13 @@ def slab_blocks(point_slab: np.ndarray, point_shapes: np.ndarray, n_slabs: int) 
 
 
 def make_split_work(split: SineSplit, n_batch: int) -> SplitWork:
-    """Scratch for one split coupling (empty arrays for the dense fallback)."""
+    """Scratch for one split coupling (empty arrays for the dense fallback), in the
+    precision of the split's shapes (the half-size products read and write it)."""
+    dtype = split.odd.dtype
     return SplitWork(
-        np.zeros((split.odd.shape[1] + split.even.shape[1], n_batch)),
-        np.zeros((split.odd.shape[0], n_batch)),
-        np.zeros((split.odd.shape[0], n_batch)),
+        np.zeros((split.odd.shape[1] + split.even.shape[1], n_batch), dtype),
+        np.zeros((split.odd.shape[0], n_batch), dtype),
+        np.zeros((split.odd.shape[0], n_batch), dtype),
     )
 
 
@@ -879,7 +898,9 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
     it, and to the other side as a_other += other_sign S^T F. The split's half sums and
     differences of the other side at points i and N-1-i become those of F in the same loop,
     so the points are never written out (what ``_to_points``, ``_slab_side`` and
-    ``_to_modes`` in turn do, with three passes over the points).
+    ``_to_modes`` in turn do, with three passes over the points). With a single-precision
+    split the four sine products and the half sums run in single precision; the fold, the
+    forces at the points and the slab side stay in double.
     """
     n_batch = modal.shape[1]
     n_odd = split.odd.shape[1]

@@ -19,6 +19,8 @@ from cmdea.track import TrackGeometry, TrackParameters, TrackScatter
 from cmdea.vehicle import FIRST_WHEELSET_DOF, N_WHEELSETS, VehicleParameters
 
 N_VEHICLE = vehicle.N_DOF
+# The precisions of the sine products a simulation may run them in (``CoupledModel.simulate``).
+PRECISIONS = ("double", "single")
 
 
 @dataclass(frozen=True)
@@ -378,6 +380,7 @@ class CoupledModel:
             self.layout.i_rail, self.layout.i_slab, self.layout.i_support
         )
         self._data = self._kernel_data()
+        self._data_single: KernelData | None = None  # built when a single-precision run asks
         # (a configured mode count's stability was found when it was checked)
         self.omega_max, self.stability_ratio = checked_stability or self.stability()
         if not self.stability_ratio < self.STABILITY_MARGIN:
@@ -791,8 +794,23 @@ class CoupledModel:
         return x_g + x_q @ q
 
     # ----------------------------------------------------------------------- dynamics
-    def _work(self, n_batch: int, own: bool = False) -> KernelWork:
-        return integration.make_work(self._data, self.geometry.slabs, n_batch, own)
+    def _work(self, n_batch: int, own: bool = False, data: KernelData | None = None
+              ) -> KernelWork:
+        return integration.make_work(self._data if data is None else data, self.geometry.slabs,
+                                     n_batch, own)
+
+    def _kernel_data_in(self, precision: str) -> KernelData:
+        """The kernel's view of the model with its sine products in ``precision``."""
+        if precision == "double":
+            return self._data
+        if precision != "single":
+            raise ModelError(f"precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
+        if self._data_single is None:
+            self._data_single = self._data._replace(
+                rail_split=integration.single_precision_split(self._data.rail_split),
+                support_split=integration.single_precision_split(self._data.support_split),
+            )
+        return self._data_single
 
     def _evaluate(self, state: SimulationState, keep: np.ndarray) -> None:
         """Accelerations and contact forces of a state at its own step (in place)."""
@@ -853,6 +871,7 @@ class CoupledModel:
         damage: np.ndarray | None = None,
         state: SimulationState | None = None,
         n_samples: int | None = None,
+        precision: str = "double",
     ) -> SimulationResult:
         """Simulate a batch of damage vectors (batch x n_units, degrees in [0, 1]).
 
@@ -860,7 +879,12 @@ class CoupledModel:
         ``n_samples`` output samples (default: to the end of the pass). The result's signals
         hold the samples after the starting one; ``simulate()`` from static equilibrium
         prepends the starting sample so that the signal covers the whole pass.
+        ``precision`` "single" runs the four sine products in single precision and the rest
+        in double (:func:`integration.single_precision_split`): faster, and the wheel
+        acceleration about 1e-6 of its maximum away, but rough in the degrees at that level;
+        for searches that compare objectives, not for derivatives.
         """
+        data = self._kernel_data_in(precision)
         keep = self._keep(damage)
         from_static = state is None
         state, keep = self._start(damage, state, keep)
@@ -875,7 +899,7 @@ class CoupledModel:
             state.contact.copy(),
             state.X[:, :N_VEHICLE].copy(),
         )
-        acc, force, vehicle_x = self._run(state, keep, n_samples)
+        acc, force, vehicle_x = self._run(state, keep, n_samples, data=data)
         samples = np.arange(first_sample + 1, first_sample + 1 + n_samples)
         if from_static:  # the starting sample too: the signal covers the whole pass
             samples = np.concatenate([[first_sample], samples])
@@ -902,9 +926,11 @@ class CoupledModel:
         return state, keep
 
     def _run(self, state: SimulationState, keep: np.ndarray, n_samples: int,
-             members: integration.Members | None = None):
+             members: integration.Members | None = None, data: KernelData | None = None):
         """Advance ``state`` (in place) by n_samples; (wheel acc, contact, vehicle) recorded.
-        ``members``: each member's own parameters (default: this model's for all)."""
+        ``members``: each member's own parameters (default: this model's for all); ``data``:
+        the kernel's view of the model (default: in double precision)."""
+        data = self._data if data is None else data
         n_batch = keep.shape[0]
         acc = np.zeros((n_samples, n_batch))
         force = np.zeros((n_samples, n_batch, N_WHEELSETS))
@@ -916,9 +942,9 @@ class CoupledModel:
         first = integration.zhai_run(
             X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps,
             self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
-            _dof_major(keep), self._data,
+            _dof_major(keep), data,
             integration.shared_members() if members is None else members,
-            self._work(n_batch, own=members is not None and members.own),
+            self._work(n_batch, own=members is not None and members.own, data=data),
         )
         state.X, state.V, state.A, state.A_prev = (
             X.T.copy(),

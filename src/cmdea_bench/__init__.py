@@ -35,6 +35,11 @@ TARGETS: dict[str, dict] = {
     "memory": {"value": 500.0, "unit": "MB", "source": "project target"},
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
     "improved": {"value": 12.0, "unit": "s", "source": "project target, one core"},
+    "improved_single": {
+        "value": 12.0, "unit": "s",
+        "source": "the improved target, measured with the GA's sine products in single precision "
+        "(estimation.ga_precision: single), not the default",
+    },
     "improved_stall": {
         "value": 12.0, "unit": "s",
         "source": "the improved target, measured with a stall rule (a phase stops after "
@@ -190,6 +195,7 @@ def _estimation_reports(damage: str, progress) -> dict:
 
     runs = [
         ("improved", "improved", ()),
+        ("improved_single", "improved", ("--config", "single.yaml")),
         ("improved_stall", "improved", ("--config", "stall.yaml")),
         ("refined", "refined", ("--start", "improved.h5")),
         ("regular", "regular", ()),
@@ -202,6 +208,8 @@ def _estimation_reports(damage: str, progress) -> dict:
         _cli("simulate", "--damage", damage, "-o", measured)
         with open(os.path.join(tmp, "stall.yaml"), "w") as fh:
             fh.write(f"estimation:\n  stall_generations: {STALL_GENERATIONS}\n")
+        with open(os.path.join(tmp, "single.yaml"), "w") as fh:
+            fh.write("estimation:\n  ga_precision: single\n")
         for name, method, extra in runs:
             progress(f"bench: cmdea estimate --method {method} {' '.join(extra)} ({damage})")
             extra = tuple(
@@ -231,6 +239,15 @@ def _forward_report(model, progress) -> dict:
                      rng.random((10, model.geometry.n_units)), 0.0)
     start = model.static_state(damage).select([0] * 10)
     batch_t, batch_cpu = _best_of_both(lambda: model.simulate(batch, start), 2)
+    # The same in single-precision sine products (estimation.ga_precision: single), side by
+    # side in this run; the first call compiles (or loads) that kernel.
+    acc_single = model.simulate(damage, precision="single").wheel_acceleration
+    single_32, single_32_cpu = _best_of_both(
+        lambda: model.simulate(damage, precision="single"), 3)
+    batch_32, batch_32_cpu = _best_of_both(
+        lambda: model.simulate(batch, start, precision="single"), 2)
+    acc = model.simulate(damage).wheel_acceleration
+    single_difference = float(np.abs(acc_single - acc).max() / np.abs(acc).max())
     tracemalloc.start()
     model.simulate(damage)
     _, peak = tracemalloc.get_traced_memory()
@@ -250,6 +267,14 @@ def _forward_report(model, progress) -> dict:
         "batch_of_10_s_per_vector": batch_t / 10,
         "batch_of_10_cpu_s_per_vector": batch_cpu / 10,
         "batch_note": "ten damage vectors integrated over the full pass from one state",
+        "full_pass_single_precision_cpu_s": single_32_cpu,
+        "full_pass_single_precision_s": single_32,
+        "batch_of_10_single_precision_cpu_s_per_vector": batch_32_cpu / 10,
+        "batch_of_10_single_precision_s_per_vector": batch_32 / 10,
+        "single_precision_note": "the four sine products in single precision, the rest in "
+        "double (CoupledModel.simulate(precision='single')); the GA methods' simulations with "
+        "estimation.ga_precision: single",
+        "single_precision_max_difference_of_the_max": single_difference,
         "batch_target_s_per_vector": _target("batch_per_vector"),
         "full_pass_allocated_peak_mb": peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
@@ -257,7 +282,8 @@ def _forward_report(model, progress) -> dict:
     }
     progress(
         f"bench: full pass {single:.3f} s ({single_cpu:.3f} s CPU), batch "
-        f"{batch_t / 10:.3f} s per vector ({batch_cpu / 10:.3f} s CPU)"
+        f"{batch_t / 10:.3f} s per vector ({batch_cpu / 10:.3f} s CPU); single-precision "
+        f"sine products: {single_32_cpu:.3f} s and {batch_32_cpu / 10:.3f} s CPU"
     )
     return forward
 
@@ -303,10 +329,18 @@ def _figures(report: dict) -> list[dict]:
         ("one full pass, one core", fwd["full_pass_cpu_s"], fwd["full_pass_s"], "full_pass"),
         ("population of 10, per vector", fwd["batch_of_10_cpu_s_per_vector"],
          fwd["batch_of_10_s_per_vector"], "batch_per_vector"),
+        ("one full pass, sine products in single precision (not the default)",
+         fwd["full_pass_single_precision_cpu_s"], fwd["full_pass_single_precision_s"],
+         "full_pass"),
+        ("population of 10, per vector, sine products in single precision (not the default)",
+         fwd["batch_of_10_single_precision_cpu_s_per_vector"],
+         fwd["batch_of_10_single_precision_s_per_vector"], "batch_per_vector"),
         ("process peak RSS", fwd["process_peak_rss_mb"], None, "memory"),
     ]
     labels = {
         "improved": "estimate --method improved",
+        "improved_single": "estimate --method improved, the GA's sine products in single "
+        "precision (estimation.ga_precision: single, not the default)",
         "improved_stall": f"estimate --method improved, stall rule of {STALL_GENERATIONS} "
         "generations (not the paper's budget)",
         "refined": "estimate --method refined, from a saved improved estimate",

@@ -16,6 +16,7 @@ import numpy as np
 
 from cmdea.calibration import DEFAULT_NUISANCES, Nuisance
 from cmdea.ga import GAOptions
+from cmdea.model import PRECISIONS
 
 if TYPE_CHECKING:
     from cmdea.estimation.robust import RobustFit
@@ -47,6 +48,8 @@ class EstimationOptions:
     settle_units: int = 2
     initial_prior_beta: float = 1.0
     early_exit: bool = True
+    # The GA methods' simulations (improved, regular): the precision of the sine products.
+    ga_precision: str = "double"
     # The refined method: the Jacobian.
     refine_colour_spacing: int = 25
     refine_jacobian_step: float = 1e-4
@@ -105,6 +108,9 @@ class EstimationOptions:
             raise ValueError(
                 f"estimation.settle_units: {self.settle_units} must be a whole number >= 0"
             )
+        if self.ga_precision not in PRECISIONS:
+            raise ValueError(f"estimation.ga_precision: {self.ga_precision!r} must be one of "
+                             f"{', '.join(PRECISIONS)}")
 
     def _validate_refinement(self) -> None:
         for name in ("refine_iterations", "healthy_prior_rounds"):

@@ -68,7 +68,7 @@ def phase_objective(
     def objective(population: np.ndarray) -> np.ndarray:
         trial = np.repeat(estimate[None, :], population.shape[0], axis=0)
         trial[:, window.units] = population
-        acc = w.simulate(trial, state, window.n_sim)
+        acc = w.simulate(trial, state, window.n_sim, w.options.ga_precision)
         return np.sum((acc[:, window.c0 :] - target) ** 2, axis=1)
 
     return objective

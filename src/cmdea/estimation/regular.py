@@ -23,7 +23,7 @@ def regular(w: PassWindows, rng: np.random.Generator) -> tuple[np.ndarray, list[
     target = w.target(s0, n_cmp)
 
     def objective(population: np.ndarray) -> np.ndarray:
-        acc = w.simulate(population, state, n_cmp)
+        acc = w.simulate(population, state, n_cmp, w.options.ga_precision)
         return np.sum((acc - target) ** 2, axis=1)
 
     def report(intermediate_result: OptimizeResult) -> None:

@@ -92,13 +92,15 @@ class PassWindows:
         out[:, f : f + self.geometry.n_estimated] = estimated
         return out
 
-    def simulate(self, estimated: np.ndarray, state: SimulationState, n_samples: int) -> np.ndarray:
-        """Wheel acceleration (batch x n_samples) after ``state`` for each damage row."""
+    def simulate(self, estimated: np.ndarray, state: SimulationState, n_samples: int,
+                 precision: str = "double") -> np.ndarray:
+        """Wheel acceleration (batch x n_samples) after ``state`` for each damage row, the sine
+        products in ``precision`` (:meth:`CoupledModel.simulate`)."""
         damage = self.full(estimated)
         start = (
             state if state.batch_size == damage.shape[0] else state.select([0] * damage.shape[0])
         )
-        result = self.model.simulate(damage, start, n_samples=n_samples)
+        result = self.model.simulate(damage, start, n_samples=n_samples, precision=precision)
         self.n_evaluations += damage.shape[0]
         self.n_samples_simulated += damage.shape[0] * n_samples
         return result.wheel_acceleration
