@@ -35,10 +35,10 @@ TARGETS: dict[str, dict] = {
     "memory": {"value": 500.0, "unit": "MB", "source": "project target"},
     "speedup_vs_rk45": {"value": 100.0, "unit": "-", "source": "project target"},
     "improved": {"value": 12.0, "unit": "s", "source": "project target, one core"},
-    "improved_single": {
+    "improved_double": {
         "value": 12.0, "unit": "s",
-        "source": "the improved target, measured with the GA's sine products in single precision "
-        "(estimation.ga_precision: single), not the default",
+        "source": "the improved target, measured with the GA's sine products in double "
+        "precision (estimation.ga_precision: double), not the default",
     },
     "improved_stall": {
         "value": 12.0, "unit": "s",
@@ -195,7 +195,7 @@ def _estimation_reports(damage: str, progress) -> dict:
 
     runs = [
         ("improved", "improved", ()),
-        ("improved_single", "improved", ("--config", "single.yaml")),
+        ("improved_double", "improved", ("--config", "double.yaml")),
         ("improved_stall", "improved", ("--config", "stall.yaml")),
         ("refined", "refined", ("--start", "improved.h5")),
         ("regular", "regular", ()),
@@ -208,8 +208,8 @@ def _estimation_reports(damage: str, progress) -> dict:
         _cli("simulate", "--damage", damage, "-o", measured)
         with open(os.path.join(tmp, "stall.yaml"), "w") as fh:
             fh.write(f"estimation:\n  stall_generations: {STALL_GENERATIONS}\n")
-        with open(os.path.join(tmp, "single.yaml"), "w") as fh:
-            fh.write("estimation:\n  ga_precision: single\n")
+        with open(os.path.join(tmp, "double.yaml"), "w") as fh:
+            fh.write("estimation:\n  ga_precision: double\n")
         for name, method, extra in runs:
             progress(f"bench: cmdea estimate --method {method} {' '.join(extra)} ({damage})")
             extra = tuple(
@@ -326,21 +326,23 @@ def _figures(report: dict) -> list[dict]:
     figure also on a shared machine; the wall time beside it), its unit, the target, met."""
     fwd, est = report["forward"], report.get("estimation", {})
     rows = [
-        ("one full pass, one core", fwd["full_pass_cpu_s"], fwd["full_pass_s"], "full_pass"),
+        ("one full pass, one core (double precision: records, refined and robust fits)",
+         fwd["full_pass_cpu_s"], fwd["full_pass_s"], "full_pass"),
         ("population of 10, per vector", fwd["batch_of_10_cpu_s_per_vector"],
          fwd["batch_of_10_s_per_vector"], "batch_per_vector"),
-        ("one full pass, sine products in single precision (not the default)",
+        ("one full pass, sine products in single precision (as the GA methods run it)",
          fwd["full_pass_single_precision_cpu_s"], fwd["full_pass_single_precision_s"],
          "full_pass"),
-        ("population of 10, per vector, sine products in single precision (not the default)",
+        ("population of 10, per vector, sine products in single precision (as the GA methods "
+         "run it)",
          fwd["batch_of_10_single_precision_cpu_s_per_vector"],
          fwd["batch_of_10_single_precision_s_per_vector"], "batch_per_vector"),
         ("process peak RSS", fwd["process_peak_rss_mb"], None, "memory"),
     ]
     labels = {
         "improved": "estimate --method improved",
-        "improved_single": "estimate --method improved, the GA's sine products in single "
-        "precision (estimation.ga_precision: single, not the default)",
+        "improved_double": "estimate --method improved, the GA's sine products in double "
+        "precision (estimation.ga_precision: double, not the default)",
         "improved_stall": f"estimate --method improved, stall rule of {STALL_GENERATIONS} "
         "generations (not the paper's budget)",
         "refined": "estimate --method refined, from a saved improved estimate",

@@ -49,7 +49,7 @@ class EstimationOptions:
     initial_prior_beta: float = 1.0
     early_exit: bool = True
     # The GA methods' simulations (improved, regular): the precision of the sine products.
-    ga_precision: str = "double"
+    ga_precision: str = "single"
     # The refined method: the Jacobian.
     refine_colour_spacing: int = 25
     refine_jacobian_step: float = 1e-4

@@ -10,7 +10,9 @@ otherwise a real-coded GA (:func:`cmdea.ga.minimize_ga`) runs to its stopping ru
 
 The samples compared are those while the front wheel is over the first ``compare_units`` of
 the phase's units (to the end of the signal in the last phase); the simulation starts
-``settle_units`` before the phase (see config/model.yaml for why).
+``settle_units`` before the phase (see config/model.yaml for why). The GA's simulations run
+the sine products in ``ga_precision`` (single by default: a GA compares objectives, which
+that rounding does not reach); the lead-in and the states handed over run in double.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 The simulation starts at the window of the first phase the improved method would run (the
 ``phase_units - units_per_phase`` known units before estimated unit 1) and every sample to the
-end of the last estimated unit is compared.
+end of the last estimated unit is compared; the population's simulations run the sine
+products in ``ga_precision``, as the improved method's do.
 """
 
 from __future__ import annotations
