@@ -2,7 +2,9 @@
 numba's cache (the standard: same inputs and seed, same bits out). A study's first jobs
 compile, the rest load. Before the force evaluation was inlined into the time-step loop the
 two differed: on the bench's model, members 1-8 of a batch of ten by up to 2.7e-13 of the
-maximum, members 9-10 and a single member not; this test failed there (checked)."""
+maximum, members 9-10 and a single member not; this test failed there (checked). The
+single-precision sine products (the GA methods' default) are a kernel of their own types and
+are checked the same way."""
 
 from __future__ import annotations
 
@@ -32,7 +34,9 @@ for row in damage:
     row[rng.integers(0, row.size, 4)] = rng.random(4)
 start = model.static_state(damage)
 np.save(sys.argv[1], np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
-                                model.simulate(damage, start).wheel_acceleration]))
+                                model.simulate(damage, start).wheel_acceleration,
+                                model.simulate(damage, start, precision="single")
+                                .wheel_acceleration]))
 """
 
 
