@@ -228,7 +228,7 @@ def _forward_report(model, progress) -> dict:
     """One pass, a population of ten, static equilibrium and memory, on one model."""
     damage = np.zeros((1, model.geometry.n_units))
     t0 = time.perf_counter()
-    model.simulate(damage)
+    reference = model.simulate(damage).wheel_acceleration
     first = time.perf_counter() - t0
     progress(f"bench: full pass, {model.n_rail} rail modes, {model.n_steps} steps")
     single, single_cpu = _best_of_both(lambda: model.simulate(damage), 3)
@@ -246,8 +246,7 @@ def _forward_report(model, progress) -> dict:
         lambda: model.simulate(damage, precision="single"), 3)
     batch_32, batch_32_cpu = _best_of_both(
         lambda: model.simulate(batch, start, precision="single"), 2)
-    acc = model.simulate(damage).wheel_acceleration
-    single_difference = float(np.abs(acc_single - acc).max() / np.abs(acc).max())
+    single_difference = float(np.abs(acc_single - reference).max() / np.abs(reference).max())
     tracemalloc.start()
     model.simulate(damage)
     _, peak = tracemalloc.get_traced_memory()
