@@ -264,10 +264,11 @@ estimation:
       (single: float32 products, the rest of the time step in double; README, "Speed"): a
       phase's window simulated 1.08x faster, a full pass 1.19x; the wheel acceleration 5e-7 to
       1.5e-6 of its maximum away and rough in the degrees at that level, which a GA's
-      comparisons of objectives do not see (the study's metrics within the regression
-      tolerances); the refined and robust fits, the lead-in and every state handed over stay in
-      double, since finite differences see it (single everywhere: the refined E of the bench's
-      case rose from 1.8e-7 to 1.1e-3); double: every simulation in double, as before
+      comparisons of objectives do not see (the study's metrics, the paper's ideal case, within
+      the regression tolerances); the refined and robust fits, the lead-in and every state
+      handed over stay in double, since finite differences see it (single everywhere: the
+      refined E of the bench's case, no mismatch, noiseless, one realisation, rose from 1.8e-7
+      to 1.1e-3); double: every simulation in double, as before
   refine_colour_spacing:
     value: 25
     unit: "-"
