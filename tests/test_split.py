@@ -193,5 +193,13 @@ def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
     data = rough_model._kernel_data_in("single")
     assert data.rail_split.odd.dtype == np.float32 and data.support_split.even_t.dtype == np.float32
     assert rough_model._data.rail_split.odd.dtype == np.float64
+    # The single blocks are the double ones rounded, stored column-major (the faster sgemm
+    # path); the double ones stay row-major.
+    for name in ("odd", "even", "odd_t", "even_t"):
+        for split in ("rail_split", "support_split"):
+            block = getattr(getattr(data, split), name)
+            exact = getattr(getattr(rough_model._data, split), name)
+            assert block.flags.f_contiguous and exact.flags.c_contiguous
+            assert np.array_equal(block, exact.astype(np.float32))
     with pytest.raises(ModelError, match="^precision: 'half' is not one of double, single"):
         rough_model.simulate(damage, precision="half")

@@ -47,7 +47,7 @@ class SineSplit(NamedTuple):
     fold_row: np.ndarray  # (modes,) row of that base mode in SplitWork.modes, -1: none
     odd: np.ndarray  # (N/2, odd base modes) shapes of modes 1, 3, ... on the first half
     even: np.ndarray  # (N/2, even base modes) modes 2, 4, ...
-    odd_t: np.ndarray  # transposes, C-contiguous
+    odd_t: np.ndarray  # transposes, C-contiguous (single precision: all four column-major)
     even_t: np.ndarray
 
 
@@ -128,12 +128,21 @@ def single_precision_split(split: SineSplit) -> SineSplit:
     and the modal amplitudes they multiply are then rounded to 6e-8; the wheel acceleration
     moves by about 1e-6 of its maximum, but it is no longer smooth in the degrees at that
     level, which a finite-difference Jacobian sees (README, "Speed"). A dense fallback
-    (``exact`` False) is returned as it is."""
+    (``exact`` False) is returned as it is.
+
+    The four blocks are stored column-major (Fortran order), so that OpenBLAS's sgemm and
+    sgemv see them transposed: at the kernel's sizes that path is 1.3-1.8x faster in single
+    precision (80 x 80 blocks, 9 members: 1.93 -> 1.05 us a product), while in double it
+    is slower for one member and no faster for a batch, so the double split stays row-major.
+    For a batch the products give the same bits either way."""
     if not split.exact:
         return split
-    f32 = np.float32
-    return split._replace(odd=split.odd.astype(f32), even=split.even.astype(f32),
-                          odd_t=split.odd_t.astype(f32), even_t=split.even_t.astype(f32))
+
+    def single(block: np.ndarray) -> np.ndarray:
+        return np.asfortranarray(block.astype(np.float32))
+
+    return split._replace(odd=single(split.odd), even=single(split.even),
+                          odd_t=single(split.odd_t), even_t=single(split.even_t))
 
 
 def dense_from_split(split: SineSplit, n_points: int) -> np.ndarray:
