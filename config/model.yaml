@@ -262,7 +262,9 @@ estimation:
     source: >-
       precision of the sine products in the improved and regular methods' GA simulations
       (single: float32 products, the rest of the time step in double; README, "Speed"): a
-      phase's window simulated 1.08x faster, a full pass 1.19x; the wheel acceleration 5e-7 to
+      phase's window of nine members simulated 1.2-1.4x faster, a full pass 1.24-1.29x (the
+      blocks stored column-major; interleaved in one process, three runs, min and median,
+      docs/blas_layouts.py; 1.08x and 1.19x with them row-major); the wheel acceleration 5e-7 to
       1.5e-6 of its maximum away and rough in the degrees at that level, which a GA's
       comparisons of objectives do not see (the study's metrics, the paper's ideal case, within
       the regression tolerances); the refined and robust fits, the lead-in and every state

@@ -7,9 +7,10 @@ row-major transpose, seen transposed), for one member (gemv) and batches of 9-11
 back. Best of 7 x 20 000 calls, process CPU, microseconds a product.
 
 Part 2, the kernel: a full pass, a batch of ten, a phase's window (470 samples, nine members)
-and a batch of eleven, with the single-precision split stored row-major and column-major, the
-two interleaved in one process (rounds in alternating order), min and median of process CPU
-per member. The bench's model (100 units, 300 km/h, 228 rail modes).
+and a batch of eleven, with the single-precision split stored row-major and column-major and
+with the double-precision split, the three interleaved in one process (rounds in alternating
+order), min and median of process CPU per member, and the ratios to the column-major single
+split. The bench's model (100 units, 300 km/h, 228 rail modes).
 
     OPENBLAS_NUM_THREADS=1 python docs/blas_layouts.py [rounds]
 """
@@ -72,10 +73,12 @@ def kernel(rounds: int) -> None:
     model = _model()
     single = model._kernel_data_in("single")
     layouts = {
-        order.__name__: single._replace(rail_split=_split_in(single.rail_split, order),
-                                        support_split=_split_in(single.support_split, order))
-        for order in (np.ascontiguousarray, np.asfortranarray)
+        name: single._replace(rail_split=_split_in(single.rail_split, order),
+                              support_split=_split_in(single.support_split, order))
+        for name, order in (("single, row-major", np.ascontiguousarray),
+                            ("single, column-major", np.asfortranarray))
     }
+    layouts["double"] = model._data
     names = list(layouts)
     cases = []
     for n_batch, n_samples, label in ((1, None, "one pass"), (10, None, "batch of ten"),
@@ -95,14 +98,19 @@ def kernel(rounds: int) -> None:
                 if k:
                     times[(label, name)].append((time.process_time() - t0) / n_batch)
                 signals[(label, name)] = acc
-    print(f"part 2: s per member, {rounds} rounds, min / median: row-major | column-major")
+    print(f"part 2: s per member, {rounds} rounds, min / median, and the ratio to the "
+          "column-major single split (min / median)")
     for label, *_ in cases:
-        c, f = (np.array(times[(label, name)]) for name in names)
-        a, b = signals[(label, names[0])], signals[(label, names[1])]
-        print(f"  {label:19s} {c.min():.4f} / {np.median(c):.4f} | {f.min():.4f} / "
-              f"{np.median(f):.4f}  ratio {c.min() / f.min():.3f} / "
-              f"{np.median(c) / np.median(f):.3f}  largest difference "
-              f"{np.abs(a - b).max() / np.abs(a).max():.1e} of the maximum", flush=True)
+        ref = np.array(times[(label, "single, column-major")])
+        ref_signal = signals[(label, "single, column-major")]
+        print(f"  {label}:")
+        for name in names:
+            t = np.array(times[(label, name)])
+            other = signals[(label, name)]
+            print(f"    {name:21s} {t.min():.4f} / {np.median(t):.4f}  ratio "
+                  f"{t.min() / ref.min():.3f} / {np.median(t) / np.median(ref):.3f}  largest "
+                  f"difference {np.abs(other - ref_signal).max() / np.abs(other).max():.1e} "
+                  "of the maximum", flush=True)
 
 
 def main() -> None:
