@@ -131,10 +131,11 @@ def single_precision_split(split: SineSplit) -> SineSplit:
     (``exact`` False) is returned as it is.
 
     The four blocks are stored column-major (Fortran order), so that OpenBLAS's sgemm and
-    sgemv see them transposed: at the kernel's sizes that path is 1.3-1.8x faster in single
-    precision (80 x 80 blocks, 9 members: 1.93 -> 1.05 us a product), while in double it
-    is slower for one member and no faster for a batch, so the double split stays row-major.
-    For a batch the products give the same bits either way."""
+    sgemv see them transposed: at the kernel's sizes that path is up to 1.9x faster in single
+    precision (80 x 80 blocks, 9 members: 1.92 -> 1.22 us a product; docs/blas_layouts.py),
+    while in double the kernel gained 1-2.5 % that way, so the double split stays row-major
+    (README, "The single-precision blocks stored column-major"). For a batch the products
+    give the same bits either way."""
     if not split.exact:
         return split
 
