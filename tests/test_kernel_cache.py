@@ -4,13 +4,18 @@ compile, the rest load. Before the force evaluation was inlined into the time-st
 two differed: on the bench's model, members 1-8 of a batch of ten by up to 2.7e-13 of the
 maximum, members 9-10 and a single member not; this test failed there (checked). The
 single-precision sine products (the GA methods' default) are a kernel of their own types and
-are checked the same way."""
+are checked the same way.
+
+A process's first call of a kernel waits for the compile lock (cmdea.jitcache), so that two
+processes never write the cache at once."""
 
 from __future__ import annotations
 
+import fcntl
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -44,17 +49,42 @@ def _cache_files(cache) -> dict:
     return {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.suffix in (".nbi", ".nbc")}
 
 
+def _lock_path(env) -> str:
+    return subprocess.run(
+        [sys.executable, "-c", "from cmdea import integration, jitcache; "
+         "print(jitcache.lock_path(integration.zhai_run))"],
+        env=env, check=True, capture_output=True, text=True).stdout.strip()
+
+
 def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
     cache = tmp_path / "numba_cache"
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "OPENBLAS_NUM_THREADS": "1"}
-    outputs = []
-    for run in ("compiled", "loaded"):
+    outputs, loaded_s = [], 0.0
+    for run in ("compiled", "loaded", "waited"):
         out = tmp_path / f"{run}.npy"
-        subprocess.run([sys.executable, "-c", _PASS, str(out)], env=env, check=True,
-                       capture_output=True)
+        command = [sys.executable, "-c", _PASS, str(out)]
+        if run == "waited":
+            # Another process holds the compile lock: this one must not start its kernels
+            # (with the cache warm, unblocked, it would be done in a few seconds) until the
+            # lock is released.
+            lock = _lock_path(env)
+            with open(lock, "a") as held:
+                fcntl.flock(held, fcntl.LOCK_EX)
+                job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE)
+                time.sleep(max(12.0, 3 * loaded_s))
+                assert job.poll() is None, "the kernels ran while the compile lock was held"
+                assert not out.exists()
+            _, err = job.communicate(timeout=120)
+            assert job.returncode == 0, err.decode()
+        else:
+            begun = time.perf_counter()
+            subprocess.run(command, env=env, check=True, capture_output=True)
+            loaded_s = time.perf_counter() - begun
         outputs.append(np.load(out))
         if run == "compiled":
             written = _cache_files(cache)
             assert written, "the first process wrote no cache"
-    assert _cache_files(cache) == written, "the second process compiled instead of loading"
+    assert _cache_files(cache) == written, "a later process compiled instead of loading"
     assert np.array_equal(outputs[0], outputs[1])
+    assert np.array_equal(outputs[0], outputs[2])

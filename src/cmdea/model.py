@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import eigh
 
-from cmdea import contact, integration, track, vehicle
+from cmdea import contact, integration, jitcache, track, vehicle
 from cmdea.integration import KernelData, KernelWork
 from cmdea.track import TrackGeometry, TrackParameters, TrackScatter
 from cmdea.vehicle import FIRST_WHEELSET_DOF, N_WHEELSETS, VehicleParameters
@@ -817,9 +817,9 @@ class CoupledModel:
         X, V = _dof_major(state.X), _dof_major(state.V)
         A = np.zeros_like(X)
         contact_t = np.zeros((N_WHEELSETS, state.batch_size))
-        integration.accelerations(
-            X, V, A, contact_t, state.step, _dof_major(keep), self._data,
-            integration.shared_members(), self._work(state.batch_size),
+        jitcache.call(
+            integration.accelerations, X, V, A, contact_t, state.step, _dof_major(keep),
+            self._data, integration.shared_members(), self._work(state.batch_size),
         )
         state.A[:] = A.T
         state.contact[:] = contact_t.T
@@ -835,9 +835,9 @@ class CoupledModel:
         keep = self._keep(damage)
         if keep.shape[0] != n_batch:
             keep = np.repeat(keep, n_batch, axis=0)
-        integration.accelerations(
-            X2, V2, A, np.zeros((N_WHEELSETS, n_batch)), step, _dof_major(keep), self._data,
-            integration.shared_members(), self._work(n_batch),
+        jitcache.call(
+            integration.accelerations, X2, V2, A, np.zeros((N_WHEELSETS, n_batch)), step,
+            _dof_major(keep), self._data, integration.shared_members(), self._work(n_batch),
         )
         return A.T.copy()
 
@@ -860,8 +860,8 @@ class CoupledModel:
             X = y[:n].reshape(n, 1).copy()
             V = y[n:].reshape(n, 1).copy()
             A = np.zeros((n, 1))
-            integration.accelerations(X, V, A, np.zeros((N_WHEELSETS, 1)), 0, keep, data,
-                                      members, work)
+            jitcache.call(integration.accelerations, X, V, A, np.zeros((N_WHEELSETS, 1)), 0,
+                          keep, data, members, work)
             return np.concatenate([y[n:], A[:, 0]])
 
         return rhs
@@ -939,9 +939,9 @@ class CoupledModel:
         ip = self.params.integration
         X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
         contact_t = _dof_major(state.contact)
-        first = integration.zhai_run(
-            X, V, A, A_prev, contact_t, state.first_step, state.step, n_steps,
-            self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
+        first = jitcache.call(
+            integration.zhai_run, X, V, A, A_prev, contact_t, state.first_step, state.step,
+            n_steps, self.h, ip.psi, ip.phi, self.record_every, acc, force, vehicle_x,
             _dof_major(keep), data,
             integration.shared_members() if members is None else members,
             self._work(n_batch, own=members is not None and members.own, data=data),

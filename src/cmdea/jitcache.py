@@ -1,0 +1,111 @@
+"""Numba's on-disk cache shared safely by the parallel processes of a study or a cluster.
+
+numba saves a kernel's compiled code without a lock (numba 0.68,
+``IndexDataCacheFile.save``: load the index, pick the first free data file, write the index,
+then the data). Two processes that finish compiling *different* signatures of one kernel at
+the same moment (the double- and single-precision time-step loops, a study's first jobs on a
+cold cache) can leave the index pointing one signature at the other's machine code, and numba
+does not check the signature of what it loads: every later process would run the wrong code
+on its arguments. So the first call of a kernel with new argument types in a process, the one
+that compiles it or loads it, runs under an exclusive lock on a file beside the cache: a
+second process waits, then loads what the first saved instead of compiling it again. Later
+calls with the same types take no lock.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: no lock, numba's own behaviour
+    fcntl = None
+
+LOCK_NAME = "cmdea-compile.lock"
+
+_ready: set[tuple] = set()
+_held = threading.RLock()
+_depth = 0
+_warned = False
+
+
+def type_key(value: Any) -> Any:
+    """What numba types an argument by, cheaply (dtype, rank and layout of every array,
+    recursively through the kernel's NamedTuples; the Python type of anything else)."""
+    if isinstance(value, np.ndarray):
+        return (value.dtype.num, value.ndim, value.flags.c_contiguous, value.flags.f_contiguous)
+    if isinstance(value, tuple):
+        return (type(value), *map(type_key, value))
+    return type(value)
+
+
+def call(kernel: Any, *args: Any) -> Any:
+    """``kernel(*args)``; the first call with these argument types in this process under
+    the compile lock (see the module's docstring)."""
+    key = (kernel, type_key(args))
+    if key in _ready:
+        return kernel(*args)
+    with compile_lock(kernel):
+        result = kernel(*args)
+    _ready.add(key)
+    return result
+
+
+def lock_path(kernel: Any) -> str:
+    """The lock file: in the directory numba caches ``kernel`` in."""
+    return os.path.join(kernel.stats.cache_path, LOCK_NAME)
+
+
+@contextmanager
+def compile_lock(kernel: Any) -> Iterator[None]:
+    """Hold the exclusive lock of ``kernel``'s cache directory (re-entrant in a process).
+
+    Where no lock can be taken (a read-only cache, a file system without locks) the call
+    goes on without one, after a warning on stderr: numba's own behaviour."""
+    global _depth
+    with _held:
+        if _depth:
+            _depth += 1
+            try:
+                yield
+            finally:
+                _depth -= 1
+            return
+        handle = _acquire(lock_path(kernel))
+        _depth = 1
+        try:
+            yield
+        finally:
+            _depth = 0
+            if handle is not None:
+                handle.close()  # closing the file releases its lock
+
+
+def _acquire(path: str):
+    global _warned
+    if fcntl is None:
+        return None
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        handle = open(path, "a")  # noqa: SIM115 - held until the compile is over
+    except OSError as err:
+        reason = err
+    else:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            return handle
+        except OSError as err:
+            handle.close()
+            reason = err
+    if not _warned:
+        print(f"cmdea: no lock on numba's cache ({path}: {reason}); compiling without one",
+              file=sys.stderr)
+        _warned = True
+    return None
