@@ -349,6 +349,17 @@ estimation:
       the fast regime of Gauss-Newton, where a fresh Jacobian pays (chosen; measured: kept
       after every good step, the German-spectrum case of seed 3 stalled at E = 1.1e-4 where
       fresh Jacobians reach 1.6e-5); 0 evaluates it after every step
+  refine_secant_update:
+    value: true
+    unit: "-"
+    source: >-
+      refined and robust methods: a kept Jacobian gets Broyden's rank-one update after each
+      accepted step, so that it gives the change of the residuals the step made (Madsen,
+      Nielsen and Tingleff 2004, Sec. 3.4, the secant version of Levenberg-Marquardt); the
+      colouring leaves each unit's effect beyond its band out of its column (about 5e-5 of the
+      column's energy on the bench's track), enough in the fit's weak directions for a kept
+      Jacobian's steps to converge only linearly (actual decrease 1.6x the predicted, step
+      after step); false: the Jacobian kept unchanged, as before
   healthy_prior_chi2:
     value: 6.63
     unit: "-"

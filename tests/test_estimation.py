@@ -211,6 +211,7 @@ def test_new_settings_are_read_and_checked():
         ("refine_max_rejections", 0),
         ("refine_jacobian_reuse_gain", -1.0),
         ("refine_jacobian_reuse_decrease", 1.5),
+        ("refine_secant_update", 1),
         ("healthy_prior_rounds", 1.5),
         ("blend_alpha", -1.0),
         ("ga_precision", "half"),
@@ -287,3 +288,54 @@ def test_levenberg_marquardt_finds_a_known_solution_keeping_its_jacobian(
         assert problem.jacobians < problem.residuals - problem.jacobians, vars(problem)
     else:
         assert problem.jacobians >= steps  # one per accepted step (and the start)
+
+
+def test_the_secant_update_gives_the_step_s_change_and_leaves_the_rest():
+    """Broyden's update (the defining properties, Madsen, Nielsen and Tingleff 2004, Sec. 3.4):
+    the updated Jacobian maps the step to the residuals' change, and any direction orthogonal
+    to the step as before."""
+    from cmdea.estimation.refined import secant_update
+
+    rng = np.random.default_rng(7)
+    jac, step = rng.standard_normal((30, 6)), rng.standard_normal(6)
+    change = rng.standard_normal(30)
+    updated = secant_update(jac, step, change)
+    np.testing.assert_allclose(updated @ step, change, rtol=1e-12, atol=1e-12)
+    other = rng.standard_normal(6)
+    other -= (other @ step) / (step @ step) * step
+    np.testing.assert_allclose(updated @ other, jac @ other, rtol=1e-12, atol=1e-12)
+    assert np.linalg.matrix_rank(updated - jac) == 1
+
+
+class _BiasedJacobian(_QuadraticProblem):
+    """The quadratic problem with a Jacobian that leaves out a fixed part of the true one, as
+    the colouring leaves out each unit's effect beyond its band."""
+
+    def __init__(self, options):
+        super().__init__(options, curvature=0.0)
+        self.missing = 0.15 * np.random.default_rng(11).standard_normal(self.a.shape)
+
+    def evaluate(self, x, with_jacobian=True):
+        r, jac = super().evaluate(x, with_jacobian)
+        return r, None if jac is None else jac - self.missing
+
+
+def test_the_secant_update_repairs_a_kept_jacobian_that_misses_part_of_the_true_one(options):
+    """With a Jacobian that is wrong by a fixed part and kept after every good step, the plain
+    chord steps converge linearly; with the secant update the fit reaches the known solution
+    in fewer trials (both from the same start, to the same tolerance)."""
+    import dataclasses
+
+    from cmdea.estimation import refined
+
+    trials = {}
+    for secant in (False, True):
+        opt = dataclasses.replace(options, refine_iterations=200, refine_ftol=0.0,
+                                  refine_step_tol=1e-12, refine_jacobian_reuse_decrease=1.0,
+                                  refine_jacobian_reuse_gain=0.0, refine_secant_update=secant)
+        problem = _BiasedJacobian(opt)
+        start = refined._fresh_point(problem, np.full(6, 0.05))
+        end = refined.levenberg_marquardt(problem, start, np.ones(6, dtype=bool), "test")
+        np.testing.assert_allclose(end.x, problem.solution, rtol=0, atol=1e-8)
+        trials[secant] = problem.residuals
+    assert trials[True] < trials[False], trials  # measured: 14 against 21 evaluations

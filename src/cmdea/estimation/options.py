@@ -64,6 +64,7 @@ class EstimationOptions:
     refine_max_rejections: int = 3
     refine_jacobian_reuse_gain: float = 0.75
     refine_jacobian_reuse_decrease: float = 0.5
+    refine_secant_update: bool = True
     # The refined method: the prior for healthy mortar.
     healthy_prior_chi2: float = 6.63
     healthy_prior_rounds: int = 4
@@ -144,6 +145,9 @@ class EstimationOptions:
             raise ValueError(f"estimation.refine_jacobian_reuse_decrease: {value} must be in "
                              "[0, 1] (a share of the objective; 0: a fresh Jacobian after "
                              "every step)")
+        if not isinstance(self.refine_secant_update, bool):
+            raise ValueError(f"estimation.refine_secant_update: {self.refine_secant_update!r} "
+                             "must be true or false")
         for name in ("refine_damping_decrease", "refine_damping_increase"):
             value = getattr(self, name)
             if not (_finite(value) and value > 1):

@@ -133,6 +133,16 @@ def keep_jacobian(
         decrease >= opt.refine_jacobian_reuse_gain * predicted
 
 
+def secant_update(jac: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.ndarray:
+    """Broyden's rank-one update of a kept Jacobian: the least change that makes it give the
+    change of the residuals over the step just taken (Madsen, Nielsen and Tingleff, Methods
+    for Non-Linear Least Squares Problems, IMM DTU 2004, Sec. 3.4; the trial's residuals are
+    already paid for). The colouring's Jacobian leaves out each unit's effect beyond its band
+    (about 5e-5 of a column's energy), which in the fit's weak directions is enough to make a
+    kept Jacobian's steps converge only linearly; the update restores it along the steps."""
+    return jac + np.outer(change - jac @ step, step / float(step @ step))
+
+
 def levenberg_marquardt(
     problem: PassFit, start: FitPoint, free: np.ndarray, label: str
 ) -> FitPoint:
@@ -142,7 +152,9 @@ def levenberg_marquardt(
     ``refine_colour_spacing + 1`` passes, is kept across an accepted step that lowered the
     objective by a small share which the linear model predicted (:func:`keep_jacobian`), and
     is evaluated afresh at the current degrees otherwise, before a rejection is counted against a
-    kept Jacobian, and before a kept Jacobian's too-small step ends the fit.
+    kept Jacobian, and before a kept Jacobian's too-small step ends the fit. A kept Jacobian
+    gets the secant update of each accepted step (:func:`secant_update`,
+    ``refine_secant_update``).
     """
     opt = problem.w.options
     lam = opt.refine_initial_damping
@@ -163,7 +175,10 @@ def levenberg_marquardt(
         if f_new < p.f:
             gain = (p.f - f_new) / max(p.f, _TINY)
             if keep_jacobian(opt, gain, p.f - f_new, predicted):
-                p = FitPoint(x_new, r_new, p.jac, f_new, False)
+                jac = p.jac
+                if opt.refine_secant_update:
+                    jac = secant_update(jac, x_new - p.x, r_new - p.r)
+                p = FitPoint(x_new, r_new, jac, f_new, False)
             else:
                 p = _fresh_point(problem, x_new)
             lam = max(lam / opt.refine_damping_decrease, opt.refine_min_damping)
@@ -224,8 +239,8 @@ def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRec
     x = np.clip(start.astype(float), 0.0, 1.0)
     p = levenberg_marquardt(problem, _fresh_point(problem, x), free, "fit")
     # The prior for healthy mortar: test, refit, until nothing changes. The tests use the fit's
-    # last Jacobian: evaluated at its degrees, or kept over steps that each changed the
-    # objective by less than half, by as much as that Jacobian predicted.
+    # last Jacobian: evaluated at its degrees, or kept (with the secant updates) over steps
+    # that each changed the objective by less than half, by as much as it predicted.
     for round_ in range(opt.healthy_prior_rounds):
         x = p.x.copy()
         if not healthy_prior_round(x, free, p.r, p.jac, p.f, opt.healthy_prior_chi2):
