@@ -88,3 +88,11 @@ def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
     assert _cache_files(cache) == written, "a later process compiled instead of loading"
     assert np.array_equal(outputs[0], outputs[1])
     assert np.array_equal(outputs[0], outputs[2])
+
+
+def test_a_plain_function_is_called_without_a_lock():
+    """Under NUMBA_DISABLE_JIT the kernels are plain Python functions: no cache, no lock."""
+    from cmdea import jitcache
+
+    assert jitcache.call(lambda a, b: a + b, 1, 2) == 3
+    assert jitcache._depth == 0

@@ -52,6 +52,8 @@ def call(kernel: Any, *args: Any) -> Any:
     key = (kernel, type_key(args))
     if key in _ready:
         return kernel(*args)
+    if not hasattr(kernel, "stats"):  # not a numba dispatcher (NUMBA_DISABLE_JIT): no cache
+        return kernel(*args)
     with compile_lock(kernel):
         result = kernel(*args)
     _ready.add(key)
