@@ -73,19 +73,13 @@ def compile_lock(kernel: Any) -> Iterator[None]:
     goes on without one, after a warning on stderr: numba's own behaviour."""
     global _depth
     with _held:
-        if _depth:
-            _depth += 1
-            try:
-                yield
-            finally:
-                _depth -= 1
-            return
-        handle = _acquire(lock_path(kernel))
-        _depth = 1
+        # A nested call must not flock again: a second open file would wait on this one.
+        handle = _acquire(lock_path(kernel)) if _depth == 0 else None
+        _depth += 1
         try:
             yield
         finally:
-            _depth = 0
+            _depth -= 1
             if handle is not None:
                 handle.close()  # closing the file releases its lock
 

@@ -143,6 +143,14 @@ def secant_update(jac: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.n
     return jac + np.outer(change - jac @ step, step / float(step @ step))
 
 
+def kept_jacobian(
+    opt: EstimationOptions, jac: np.ndarray, step: np.ndarray, change: np.ndarray
+) -> np.ndarray:
+    """The Jacobian kept across an accepted step: with that step's secant update, unless
+    ``refine_secant_update`` is false."""
+    return secant_update(jac, step, change) if opt.refine_secant_update else jac
+
+
 def levenberg_marquardt(
     problem: PassFit, start: FitPoint, free: np.ndarray, label: str
 ) -> FitPoint:
@@ -153,8 +161,7 @@ def levenberg_marquardt(
     objective by a small share which the linear model predicted (:func:`keep_jacobian`), and
     is evaluated afresh at the current degrees otherwise, before a rejection is counted against a
     kept Jacobian, and before a kept Jacobian's too-small step ends the fit. A kept Jacobian
-    gets the secant update of each accepted step (:func:`secant_update`,
-    ``refine_secant_update``).
+    gets the secant update of each accepted step (:func:`kept_jacobian`).
     """
     opt = problem.w.options
     lam = opt.refine_initial_damping
@@ -175,9 +182,7 @@ def levenberg_marquardt(
         if f_new < p.f:
             gain = (p.f - f_new) / max(p.f, _TINY)
             if keep_jacobian(opt, gain, p.f - f_new, predicted):
-                jac = p.jac
-                if opt.refine_secant_update:
-                    jac = secant_update(jac, x_new - p.x, r_new - p.r)
+                jac = kept_jacobian(opt, p.jac, x_new - p.x, r_new - p.r)
                 p = FitPoint(x_new, r_new, jac, f_new, False)
             else:
                 p = _fresh_point(problem, x_new)

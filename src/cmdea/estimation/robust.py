@@ -49,7 +49,7 @@ from cmdea.estimation.refined import (
     damped_step,
     healthy_prior_round,
     keep_jacobian,
-    secant_update,
+    kept_jacobian,
 )
 from cmdea.model import CoupledModel, ModelError
 
@@ -186,9 +186,8 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
     """Bounded Levenberg-Marquardt over the nuisances (unless ``fit_theta`` is False) and the
     free units (the refined method's damping rules, stopping tests and Jacobian reuse: a trial
     costs one pass, the Jacobians are kept across an accepted step by the same rule, with its
-    secant update). The
-    Jacobians returned are evaluated at the end point: the residual model, the prior's tests
-    and the intervals use them."""
+    secant update). The Jacobians returned are evaluated at the end point: the residual
+    model, the prior's tests and the intervals use them."""
     opt = problem.options
     n, p = degrees.size, theta.size
     lo_t, hi_t = problem.cal.bounds()
@@ -230,8 +229,8 @@ def joint_fit(problem: JointProblem, theta: np.ndarray, degrees: np.ndarray,
         if f_new < f:
             gain = (f - f_new) / max(f, _TINY)
             reuse = keep_jacobian(opt, gain, f - f_new, predicted)
-            if reuse and opt.refine_secant_update:
-                jac = secant_update(jac, z_new - z, trial[0] - r)
+            if reuse:
+                jac = kept_jacobian(opt, jac, z_new - z, trial[0] - r)
             z, r, f, fresh = z_new, trial[0], f_new, False
             if not reuse:
                 f = refresh()
