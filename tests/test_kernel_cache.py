@@ -7,7 +7,9 @@ single-precision sine products (the GA methods' default) are a kernel of their o
 are checked the same way.
 
 A process's first call of a kernel waits for the compile lock (cmdea.jitcache), so that two
-processes never write the cache at once."""
+processes never write the cache at once, unless the cache holds that call's code completely
+(an entry saved since the kernel's index last changed): then it only loads, and does not wait
+for another process's compile."""
 
 from __future__ import annotations
 
@@ -38,10 +40,14 @@ damage = np.zeros((10, model.geometry.n_units))
 for row in damage:
     row[rng.integers(0, row.size, 4)] = rng.random(4)
 start = model.static_state(damage)
-np.save(sys.argv[1], np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
-                                model.simulate(damage, start).wheel_acceleration,
-                                model.simulate(damage, start, precision="single")
-                                .wheel_acceleration]))
+def single():
+    return model.simulate(damage, start, precision="single").wheel_acceleration
+if sys.argv[2] == "single":
+    np.save(sys.argv[1], single())
+else:  # in this order: the single-precision loop is compiled, and saved, last
+    np.save(sys.argv[1], np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
+                                    model.simulate(damage, start).wheel_acceleration,
+                                    single()]))
 """
 
 
@@ -62,7 +68,7 @@ def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
     outputs, loaded_s = [], 0.0
     for run in ("compiled", "loaded", "waited"):
         out = tmp_path / f"{run}.npy"
-        command = [sys.executable, "-c", _PASS, str(out)]
+        command = [sys.executable, "-c", _PASS, str(out), "all"]
         if run == "waited":
             # Another process holds the compile lock: this one must not start its kernels
             # (with the cache warm, unblocked, it would be done in a few seconds) until the
@@ -88,6 +94,19 @@ def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
     assert _cache_files(cache) == written, "a later process compiled instead of loading"
     assert np.array_equal(outputs[0], outputs[1])
     assert np.array_equal(outputs[0], outputs[2])
+
+    # The double-precision entry of the time-step loop was saved before the single one
+    # rewrote the index, so it went through the lock above; the single-precision loop (saved
+    # last) and the force evaluation (one entry) are in the cache completely: a process that
+    # needs only those runs while the lock is held.
+    out = tmp_path / "bypassed.npy"
+    with open(_lock_path(env), "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        job = subprocess.run([sys.executable, "-c", _PASS, str(out), "single"], env=env,
+                             capture_output=True, timeout=120)
+        assert job.returncode == 0, job.stderr.decode()
+    assert np.array_equal(np.load(out), outputs[0][-10:])
+    assert _cache_files(cache) == written
 
 
 def test_a_plain_function_is_called_without_a_lock():

@@ -10,6 +10,14 @@ on its arguments. So the first call of a kernel with new argument types in a pro
 that compiles it or loads it, runs under an exclusive lock on a file beside the cache: a
 second process waits, then loads what the first saved instead of compiling it again. Later
 calls with the same types take no lock.
+
+A first call whose code numba's cache already holds completely needs no lock either: it only
+loads. That is an index entry for these types (numba's own key: the signature, the CPU and the
+function's bytecode) whose data file was written no earlier than the index last was (numba
+writes a new entry's index before its data, and another process's later entry rewrites the
+index). Such a call does not wait for another process's compile of *other* types (a study's
+double-precision records while the single-precision GA kernel compiles). Anything else, or any
+doubt (numba's internals read differently), goes through the lock.
 """
 
 from __future__ import annotations
@@ -54,10 +62,31 @@ def call(kernel: Any, *args: Any) -> Any:
         return kernel(*args)
     if not hasattr(kernel, "stats"):  # not a numba dispatcher (NUMBA_DISABLE_JIT): no cache
         return kernel(*args)
-    with compile_lock(kernel):
+    if cached(kernel, args):
         result = kernel(*args)
+    else:
+        with compile_lock(kernel):
+            result = kernel(*args)
     _ready.add(key)
     return result
+
+
+def cached(kernel: Any, args: tuple) -> bool:
+    """Whether numba's cache holds ``kernel``'s code for these arguments completely: an entry
+    of the index (fresh for the source) whose data file is not older than the index. False
+    where that cannot be told (numba 0.68's ``Cache`` internals, read here, differ)."""
+    try:
+        cache = kernel._cache
+        signature = tuple(kernel.typeof_pyval(a) for a in args)
+        entry = cache._index_key(signature, kernel.targetctx.codegen())
+        files = cache._cache_file
+        name = files._load_index().get(entry)
+        if name is None:
+            return False
+        index_written = os.stat(files._index_path).st_mtime_ns
+        return os.stat(files._data_path(name)).st_mtime_ns >= index_written
+    except Exception:  # noqa: BLE001 - any doubt: the lock
+        return False
 
 
 def lock_path(kernel: Any) -> str:
