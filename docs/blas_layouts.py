@@ -65,8 +65,11 @@ def products() -> None:
 
 
 def _split_in(split, order):
-    return split._replace(odd=order(split.odd), even=order(split.even),
-                          odd_t=order(split.odd_t), even_t=order(split.even_t))
+    """The split with all its blocks, a single member's and a batch's, stored by ``order``."""
+    odd, even, odd_t, even_t = (order(b) for b in (split.odd, split.even, split.odd_t,
+                                                   split.even_t))
+    return split._replace(odd=odd, even=even, odd_t=odd_t, even_t=even_t, odd_batch=odd,
+                          even_batch=even, odd_t_batch=odd_t, even_t_batch=even_t)
 
 
 def kernel(rounds: int) -> None:
@@ -78,6 +81,7 @@ def kernel(rounds: int) -> None:
         for name, order in (("single, row-major", np.ascontiguousarray),
                             ("single, column-major", np.asfortranarray))
     }
+    layouts["single, as stored"] = single  # one member column-major, a batch as chosen
     layouts["double"] = model._data
     names = list(layouts)
     cases = []

@@ -193,13 +193,42 @@ def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
     data = rough_model._kernel_data_in("single")
     assert data.rail_split.odd.dtype == np.float32 and data.support_split.even_t.dtype == np.float32
     assert rough_model._data.rail_split.odd.dtype == np.float64
-    # The single blocks are the double ones rounded, stored column-major (the faster sgemm
-    # path); the double ones stay row-major.
+    # The single blocks are the double ones rounded, those of one member stored column-major
+    # (the faster sgemv path), those of a batch as this machine's BLAS prefers; the double
+    # ones stay row-major, one array for both.
+    column_major = integration.blas_prefers_column_major_batches()
     for name in ("odd", "even", "odd_t", "even_t"):
         for split in ("rail_split", "support_split"):
             block = getattr(getattr(data, split), name)
+            batch = getattr(getattr(data, split), name + "_batch")
             exact = getattr(getattr(rough_model._data, split), name)
             assert block.flags.f_contiguous and exact.flags.c_contiguous
+            assert (batch.flags.f_contiguous if column_major else batch.flags.c_contiguous)
             assert np.array_equal(block, exact.astype(np.float32))
+            assert np.array_equal(batch, block)
+            assert getattr(getattr(rough_model._data, split), name + "_batch") is exact
     with pytest.raises(ModelError, match="^precision: 'half' is not one of double, single"):
         rough_model.simulate(damage, precision="half")
+
+
+def test_a_batch_gives_the_same_bits_with_either_storage_of_the_single_blocks(rough_model):
+    """Where a batch's single-precision blocks are stored (row- or column-major) is chosen by
+    the BLAS's kernels (integration.blas_prefers_column_major_batches), for speed only: so
+    the results must not depend on it. Self-consistency: both storages, batches of one to
+    five, the same bits (a single member multiplies the column-major blocks either way)."""
+    rng = np.random.default_rng(11)
+    n = rough_model.geometry.n_units
+    datas = [rough_model._data._replace(
+        rail_split=integration.single_precision_split(rough_model._data.rail_split, order),
+        support_split=integration.single_precision_split(rough_model._data.support_split,
+                                                         order))
+        for order in (False, True)]
+    assert datas[0].rail_split.odd_batch.flags.c_contiguous
+    assert datas[1].rail_split.odd_batch.flags.f_contiguous
+    for n_batch in range(1, 6):
+        damage = np.where(rng.random((n_batch, n)) < 0.3, rng.random((n_batch, n)), 0.0)
+        state = rough_model.static_state(damage)
+        keep = rough_model._keep(damage)
+        runs = [rough_model._run(state.copy(), keep, 400, data=data)[0] for data in datas]
+        assert np.abs(runs[0]).max() > 0
+        assert np.array_equal(runs[0], runs[1]), n_batch
