@@ -214,21 +214,34 @@ def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
 def test_a_batch_gives_the_same_bits_with_either_storage_of_the_single_blocks(rough_model):
     """Where a batch's single-precision blocks are stored (row- or column-major) is chosen by
     the BLAS's kernels (integration.blas_prefers_column_major_batches), for speed only: so
-    the results must not depend on it. Self-consistency: both storages, batches of one to
-    five, the same bits (a single member multiplies the column-major blocks either way)."""
+    the results must not depend on it. Self-consistency: the split products to the points
+    and back (``_to_points``, ``_to_modes``: the kernel's calls of the four blocks) of both
+    couplings with both storages, batches of one to eight, the same bits (a single member
+    multiplies the column-major blocks either way). Checked on the products rather than on
+    whole passes, which would compile the time-step loop once more."""
     rng = np.random.default_rng(11)
-    n = rough_model.geometry.n_units
-    datas = [rough_model._data._replace(
-        rail_split=integration.single_precision_split(rough_model._data.rail_split, order),
-        support_split=integration.single_precision_split(rough_model._data.support_split,
-                                                         order))
-        for order in (False, True)]
-    assert datas[0].rail_split.odd_batch.flags.c_contiguous
-    assert datas[1].rail_split.odd_batch.flags.f_contiguous
-    for n_batch in range(1, 6):
-        damage = np.where(rng.random((n_batch, n)) < 0.3, rng.random((n_batch, n)), 0.0)
-        state = rough_model.static_state(damage)
-        keep = rough_model._keep(damage)
-        runs = [rough_model._run(state.copy(), keep, 400, data=data)[0] for data in datas]
-        assert np.abs(runs[0]).max() > 0
-        assert np.array_equal(runs[0], runs[1]), n_batch
+    data = rough_model._data
+    for name, shapes, shapes_t in (
+            ("rail_split", data.pad_rail_shapes, data.pad_rail_shapes_t),
+            ("support_split", data.support_shapes, data.support_shapes_t)):
+        split = getattr(data, name)
+        assert split.exact
+        splits = [integration.single_precision_split(split, order) for order in (False, True)]
+        assert splits[0].odd_batch.flags.c_contiguous and splits[1].odd_batch.flags.f_contiguous
+        for n_batch in range(1, 9):
+            modal = rng.standard_normal((shapes.shape[1], n_batch))
+            points = rng.standard_normal((shapes.shape[0], n_batch))
+            to_points, to_modes = [], []
+            for single in splits:
+                out = np.zeros_like(points)
+                integration._to_points(shapes, single, modal, out,
+                                       integration.make_split_work(single, n_batch))
+                to_points.append(out)
+                out = np.zeros_like(modal)
+                integration._to_modes(shapes_t, single, points, out,
+                                      integration.make_split_work(single, n_batch))
+                to_modes.append(out)
+            exact = shapes @ modal  # the products are the shapes', to float32's rounding
+            assert np.abs(to_points[0] - exact).max() <= 1e-5 * np.abs(exact).max()
+            assert np.array_equal(to_points[0], to_points[1]), (name, n_batch)
+            assert np.array_equal(to_modes[0], to_modes[1]), (name, n_batch)
