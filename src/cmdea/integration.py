@@ -430,10 +430,10 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
 def _split_product(one, batch, b, out):  # pragma: no cover - compiled
     """out = block @ b, with the block stored as its BLAS path runs fastest: ``one`` for a
     single member (gemv), ``batch`` for a batch (gemm); the same numbers either way."""
-    if b.shape[1] == 1:
-        np.dot(one, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
+    if b.shape[1] == 1:  # two calls, not one of a chosen block: the layouts stay typed apart
+        _matmul(one, b, out)
     else:
-        np.dot(batch, b, out)
+        _matmul(batch, b, out)
 
 
 @njit(cache=True, fastmath=True, nogil=True)
