@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 
 from cmdea import integration, track
 
@@ -245,3 +246,41 @@ def test_a_batch_gives_the_same_bits_with_either_storage_of_the_single_blocks(ro
             assert np.abs(to_points[0] - exact).max() <= 1e-5 * np.abs(exact).max()
             assert np.array_equal(to_points[0], to_points[1]), (name, n_batch)
             assert np.array_equal(to_modes[0], to_modes[1]), (name, n_batch)
+
+
+@njit
+def _numba_dot(a, b, out):  # pragma: no cover - compiled
+    """numba's own np.dot with an output (reference counting on), as the kernel called it."""
+    if b.shape[1] == 1:
+        np.dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
+    else:
+        np.dot(a, b, out)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("order", ["C", "F"])
+@pytest.mark.parametrize("shape", [(80, 80), (160, 40), (40, 160), (1, 7), (10, 3)])
+@pytest.mark.parametrize("n_batch", [1, 2, 9])
+def test_the_kernels_blas_call_gives_numbas_np_dot_bits(dtype, order, shape, n_batch):
+    """Self-consistency: the kernel's product (integration._matmul, compiled without reference
+    counting, through its own call of numba's BLAS lowering) gives the bits of numba's
+    np.dot(a, b, out), for the kernel's block sizes and a one-row block, both storages, one
+    member (gemv) and batches (gemm)."""
+    rng = np.random.default_rng(11)
+    a = np.asarray(rng.standard_normal(shape).astype(dtype), order=order)
+    b = rng.standard_normal((shape[1], n_batch)).astype(dtype)
+    ours = np.full((shape[0], n_batch), np.nan, dtype)
+    reference = np.full((shape[0], n_batch), np.nan, dtype)
+    integration._matmul(a, b, ours)
+    _numba_dot(a, b, reference)
+    assert np.array_equal(ours, reference)
+    assert np.allclose(ours, a.astype(np.float64) @ b, rtol=0.0,
+                       atol=1e-5 * np.abs(a).sum(axis=1).max() * np.abs(b).max())
+
+
+def test_every_kernel_is_compiled_without_reference_counting():
+    """Every compiled function of the kernel runs without numba's reference counting (the
+    atomic counts cost a quarter of a one-member pass; integration.KERNEL)."""
+    kernels = [f for f in vars(integration).values() if hasattr(f, "targetoptions")]
+    assert len(kernels) >= 17
+    assert [f.__name__ for f in kernels if f.targetoptions.get("_nrt", True)] == []

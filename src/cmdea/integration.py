@@ -20,7 +20,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
+from numba.extending import intrinsic
+from numba.np import linalg as _numba_linalg
 
 from cmdea.vehicle import FIRST_WHEELSET_DOF, N_DOF, N_WHEELSETS
 
@@ -28,6 +31,15 @@ N_VEHICLE = N_DOF  # numba freezes module-level integers as constants
 W0 = FIRST_WHEELSET_DOF
 N_WHEELS = N_WHEELSETS
 assert N_WHEELS == 4, "_sine_table is written out for the four wheelsets of the car"
+
+# The kernel's compile options. ``_nrt=False``: compiled without numba's reference counting.
+# With it, every array taken from a NamedTuple field, sliced or reshaped inside the loop costs
+# an atomic increment and decrement of its owner's count (815 and 1261 call sites in the
+# single-precision time-step loop's IR), ~25 % of a one-member pass by `perf record`. The
+# kernel allocates nothing and keeps no array beyond a call, so the counts guard nothing:
+# the caller's references hold every array alive. Without them numba refuses any allocation
+# at compile time, which enforces "no allocation in the loop".
+KERNEL = dict(cache=True, fastmath=True, nogil=True, _nrt=False)
 
 
 class SineSplit(NamedTuple):
@@ -417,16 +429,39 @@ def stacked_members(datas: list[KernelData], n_steps: int) -> Members:
     )
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@intrinsic
+def _blas_dot(typingctx, a, b, out):
+    """np.dot(a, b, out) as numba lowers it (the same BLAS call, so the same bits), without
+    returning ``out``: a kernel compiled without numba's reference counting cannot return an
+    array it did not receive, which numba's np.dot does."""
+    arrays = (a, b, out)
+    if not all(isinstance(x, types.Array) and x.layout in "CF" for x in arrays):
+        raise TypingError("_blas_dot: contiguous arrays only (no copies in the kernel)")
+    if len({x.dtype for x in arrays}) != 1 or {a.ndim, b.ndim} not in ({2}, {1, 2}):
+        raise TypingError("_blas_dot: one dtype, matrix @ matrix or matrix @ vector")
+
+    def codegen(context, builder, sig, args):
+        _numba_linalg.ensure_blas()
+        as_dot = out(a, b, out)  # the signature numba's np.dot(a, b, out) lowers
+        if a.ndim == b.ndim:
+            _numba_linalg.dot_3_mm(context, builder, as_dot, args)
+        else:
+            _numba_linalg.dot_3_vm(context, builder, as_dot, args)
+        return context.get_dummy_value()
+
+    return types.none(a, b, out), codegen
+
+
+@njit(**KERNEL)
 def _matmul(a, b, out):  # pragma: no cover - compiled
     """out = a @ b without allocation; a single column goes to BLAS gemv, not gemm."""
     if b.shape[1] == 1:
-        np.dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
+        _blas_dot(a, b.reshape(b.shape[0]), out.reshape(out.shape[0]))
     else:
-        np.dot(a, b, out)
+        _blas_dot(a, b, out)
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _split_product(one, batch, b, out):  # pragma: no cover - compiled
     """out = block @ b, with the block stored as its BLAS path runs fastest: ``one`` for a
     single member (gemv), ``batch`` for a batch (gemm); the same numbers either way."""
@@ -436,7 +471,7 @@ def _split_product(one, batch, b, out):  # pragma: no cover - compiled
         _matmul(batch, b, out)
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _fold(split, modal, base):  # pragma: no cover - compiled
     """The base-mode amplitudes of ``modal``: the modes up to the point count are their own
     base modes (one each, sign +1, ``_fold_map``), the modes above fold onto them."""
@@ -463,7 +498,7 @@ def _fold(split, modal, base):  # pragma: no cover - compiled
             base[r, b] += sg * modal[k, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     """points = shapes @ modal, by the split's half-size products when it is exact."""
     if not split.exact:
@@ -484,7 +519,7 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
             points[n - 1 - i, b] = o - e
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compiled
     """modal = shapes_t @ points, by the split's half-size products when it is exact."""
     if not split.exact:
@@ -513,7 +548,7 @@ def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compile
                 modal[k, b] = sg * base[r, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work):  # pragma: no cover
     """Rail pads with a stiffness and damping of their own: the rail's displacement and
     velocity projected to every pad, the force F_i = k_i dz_i + c_i dv_i formed there."""
@@ -545,7 +580,7 @@ def _pads_each(q_rail, v_rail, q_slab, v_slab, a_rail, a_slab, data, work):  # p
             a_rail[k, b] -= work.rail[k, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):  # pragma: no cover
     """CA mortar points with a stiffness and damping of their own (general path):
     F_c = (1 - d) [k_c dz_c + c_c dv_c], dz = w_slab - w_support at the point."""
@@ -579,7 +614,7 @@ def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):
             a_sup[k, b] += work.support[k, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - compiled
     """Rail mode shapes at the four wheels, sin(k theta_j), by the Chebyshev recurrence
     s_(k+1) = 2 cos(theta) s_k - s_(k-1); the four wheels' recurrences run side by side, so
@@ -601,7 +636,7 @@ def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - co
         s3, p3 = c3 * s3 - p3, s3
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: no cover
     """Contact, vehicle and free modal terms of members that are models of their own
     (:func:`stacked_members`): each its own wheels, profile, vehicle, pads and mortar; loops
@@ -633,7 +668,8 @@ def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: n
             row[b] = (dz / data.hertz_g) ** 1.5 if dz > 0.0 else 0.0
     for i in range(N_VEHICLE):
         row = A[i]
-        row[:] = members.vehicle_gravity[i]
+        for b in range(n_batch):
+            row[b] = members.vehicle_gravity[i, b]
         for m in range(N_VEHICLE):
             k_im = members.vehicle_k[i, m]
             c_im = members.vehicle_c[i, m]
@@ -672,7 +708,7 @@ def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: n
             work.support[k, b] = ca_k[b] * X[q, b] + ca_c[b] * V[q, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True, inline="always")
+@njit(**KERNEL, inline="always")
 def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - compiled
     """Contact, vehicle and free modal terms of members that all are the model ``data``: its
     scalars in the loops (the twin of :func:`_own_member_terms`, kept apart for speed)."""
@@ -793,7 +829,7 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
     _combine(ca_k, q_sup, ca_c, v_sup, work_support)
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _combine(a, x, b, y, out):  # pragma: no cover - compiled
     """out = a x + b y (scalars a, b; C-contiguous arrays of one shape) in one flat loop."""
     n = out.size
@@ -807,7 +843,7 @@ def _combine(a, x, b, y, out):  # pragma: no cover - compiled
 # Inlined (numba IR) into the time-step loop, with _shared_terms: a pass of one member ~5 %
 # faster (what entering the force evaluation cost at every step), and a process that loads the
 # kernel from the cache gets the bits of one that compiles it (tests/test_kernel_cache.py).
-@njit(cache=True, fastmath=True, nogil=True, inline="always")
+@njit(**KERNEL, inline="always")
 def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma: no cover
     """Fill A and contact from X, V at time step ``step``.
 
@@ -883,7 +919,7 @@ def accelerations(X, V, A, contact, step, keep, data, members, work):  # pragma:
             a_sup[k, b] += work_support[k, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab):  # pragma: no cover - compiled
     """a_slab += sign P^T F, slab by slab: ``scratch`` holds the forces F at the points (points
     per slab, slabs * batch); ``slab_modal`` is overwritten by the product."""
@@ -903,7 +939,7 @@ def _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab):  # pragma: no c
                 a_slab[j * nm + m, b] += sign * row[col + b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, blocks, scratch,
                a_slab):  # pragma: no cover - compiled
     """The slab side of a uniform coupling, in place at its points.
@@ -948,7 +984,7 @@ def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, b
                 a_slab[s0 + m, b] += sign * point_shapes[i, m] * f
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, sign, kept,
                           a_slab, a_other, other_sign):  # pragma: no cover - compiled
     """A uniform coupling whose sine side splits (:class:`SineSplit`) and whose slab side is
@@ -988,7 +1024,7 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
             a_other[k, b] += sg * base[r, b]
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def _pairs(half_sum, half_diff, scratch, keep, sign, kept, per):  # pragma: no cover - compiled
     """The loop over the mirrored pairs (i, N-1-i) of :func:`_split_block_coupling`.
 
@@ -1037,7 +1073,7 @@ def _pairs(half_sum, half_diff, scratch, keep, sign, kept, per):  # pragma: no c
             p_m, j_m = per - 1, j_m - 1
 
 
-@njit(cache=True, fastmath=True, nogil=True)
+@njit(**KERNEL)
 def zhai_run(
     X, V, A, A_prev, contact, first_step, step0, n_steps, h, psi, phi,
     record_every, out_wheel_acc, out_contact, out_vehicle, keep, data, members, work,
