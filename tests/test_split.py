@@ -259,13 +259,13 @@ def _numba_dot(a, b, out):  # pragma: no cover - compiled
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("order", ["C", "F"])
-@pytest.mark.parametrize("shape", [(80, 80), (160, 40), (40, 160), (1, 7), (10, 3)])
+@pytest.mark.parametrize("shape", [(80, 80), (160, 40), (40, 160), (10, 8), (8, 20), (1, 7)])
 @pytest.mark.parametrize("n_batch", [1, 2, 9])
 def test_the_kernels_blas_call_gives_numbas_np_dot_bits(dtype, order, shape, n_batch):
     """Self-consistency: the kernel's product (integration._matmul, compiled without reference
     counting, through its own call of numba's BLAS lowering) gives the bits of numba's
-    np.dot(a, b, out), for the kernel's block sizes and a one-row block, both storages, one
-    member (gemv) and batches (gemm)."""
+    np.dot(a, b, out), for the kernel's sine and slab block sizes and a one-row block, both
+    storages, one member (gemv) and batches (gemm)."""
     rng = np.random.default_rng(11)
     a = np.asarray(rng.standard_normal(shape).astype(dtype), order=order)
     b = rng.standard_normal((shape[1], n_batch)).astype(dtype)
