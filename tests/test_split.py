@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from cmdea import integration, track
+from cmdea import integration, tiled, track
 
 
 @pytest.mark.parametrize("n_batch", [1, 3])
@@ -194,32 +194,40 @@ def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
     data = rough_model._kernel_data_in("single")
     assert data.rail_split.odd.dtype == np.float32 and data.support_split.even_t.dtype == np.float32
     assert rough_model._data.rail_split.odd.dtype == np.float64
-    # The single blocks are the double ones rounded, those of one member stored column-major
-    # (the faster sgemv path), those of a batch as this machine's BLAS prefers; the double
-    # ones stay row-major, one array for both.
-    column_major = integration.blas_prefers_column_major_batches()
+    # The single blocks are the double ones rounded, all four row-major as the double ones
+    # (the tiled products read a block's transpose: integration._split_product).
     for name in ("odd", "even", "odd_t", "even_t"):
         for split in ("rail_split", "support_split"):
             block = getattr(getattr(data, split), name)
-            batch = getattr(getattr(data, split), name + "_batch")
             exact = getattr(getattr(rough_model._data, split), name)
-            assert block.flags.f_contiguous and exact.flags.c_contiguous
-            assert (batch.flags.f_contiguous if column_major else batch.flags.c_contiguous)
+            assert block.flags.c_contiguous and exact.flags.c_contiguous
             assert np.array_equal(block, exact.astype(np.float32))
-            assert np.array_equal(batch, block)
-            assert getattr(getattr(rough_model._data, split), name + "_batch") is exact
     with pytest.raises(ModelError, match="^precision: 'half' is not one of double, single"):
         rough_model.simulate(damage, precision="half")
 
 
-def test_a_batch_gives_the_same_bits_with_either_storage_of_the_single_blocks(rough_model):
-    """Where a batch's single-precision blocks are stored (row- or column-major) is chosen by
-    the BLAS's kernels (integration.blas_prefers_column_major_batches), for speed only: so
-    the results must not depend on it. Self-consistency: the split products to the points
-    and back (``_to_points``, ``_to_modes``: the kernel's calls of the four blocks) of both
-    couplings with both storages, batches of one to eight, the same bits (a single member
-    multiplies the column-major blocks either way). Checked on the products rather than on
-    whole passes, which would compile the time-step loop once more."""
+def _split_products(shapes, shapes_t, split, modal, points):
+    """The split's products to the points and back for a batch (its columns)."""
+    n_batch = modal.shape[1]
+    to_points = np.zeros((shapes.shape[0], n_batch))
+    to_modes = np.zeros((shapes.shape[1], n_batch))
+    integration._to_points(shapes, split, np.ascontiguousarray(modal), to_points,
+                           integration.make_split_work(split, n_batch))
+    integration._to_modes(shapes_t, split, np.ascontiguousarray(points), to_modes,
+                          integration.make_split_work(split, n_batch))
+    return to_points, to_modes
+
+
+@pytest.mark.parametrize("precision", ["single", "double"])
+def test_a_member_of_a_batch_gets_the_bits_it_gets_in_any_other_batch(rough_model, precision):
+    """The split products of a batch (``_to_points``, ``_to_modes``: the kernel's calls of the
+    four blocks, through the tiled product of cmdea.tiled) sum every term in order with one
+    fused multiply-add, so a member's bits do not depend on the batch it is simulated in:
+    batches of two to thirteen give each member what a batch of two made of it and another
+    gives it, in double and in single precision; in single precision also what it gets alone
+    (in double a member alone keeps BLAS's gemv, whose sum runs in another order).
+    Self-consistency; checked on the products rather than on whole passes, which would compile
+    the time-step loop once more."""
     rng = np.random.default_rng(11)
     data = rough_model._data
     for name, shapes, shapes_t in (
@@ -227,25 +235,28 @@ def test_a_batch_gives_the_same_bits_with_either_storage_of_the_single_blocks(ro
             ("support_split", data.support_shapes, data.support_shapes_t)):
         split = getattr(data, name)
         assert split.exact
-        splits = [integration.single_precision_split(split, order) for order in (False, True)]
-        assert splits[0].odd_batch.flags.c_contiguous and splits[1].odd_batch.flags.f_contiguous
-        for n_batch in range(1, 9):
-            modal = rng.standard_normal((shapes.shape[1], n_batch))
-            points = rng.standard_normal((shapes.shape[0], n_batch))
-            to_points, to_modes = [], []
-            for single in splits:
-                out = np.zeros_like(points)
-                integration._to_points(shapes, single, modal, out,
-                                       integration.make_split_work(single, n_batch))
-                to_points.append(out)
-                out = np.zeros_like(modal)
-                integration._to_modes(shapes_t, single, points, out,
-                                      integration.make_split_work(single, n_batch))
-                to_modes.append(out)
-            exact = shapes @ modal  # the products are the shapes', to float32's rounding
-            assert np.abs(to_points[0] - exact).max() <= 1e-5 * np.abs(exact).max()
-            assert np.array_equal(to_points[0], to_points[1]), (name, n_batch)
-            assert np.array_equal(to_modes[0], to_modes[1]), (name, n_batch)
+        if precision == "single":
+            split = integration.single_precision_split(split)
+        modal = rng.standard_normal((shapes.shape[1], 13))
+        points = rng.standard_normal((shapes.shape[0], 13))
+
+        def products(columns, shapes=shapes, shapes_t=shapes_t, split=split, modal=modal,
+                     points=points):
+            return _split_products(shapes, shapes_t, split, modal[:, columns],
+                                   points[:, columns])
+
+        pairs = [products([j, (j + 1) % 13]) for j in range(13)]
+        for n_batch in range(2, 14):
+            to_points, to_modes = products(list(range(n_batch)))
+            for j in range(n_batch):
+                assert np.array_equal(to_points[:, j], pairs[j][0][:, 0]), (name, n_batch, j)
+                assert np.array_equal(to_modes[:, j], pairs[j][1][:, 0]), (name, n_batch, j)
+        exact = shapes @ modal[:, :1]  # the products are the shapes', to float32's rounding
+        alone = products([0])
+        assert np.abs(alone[0] - exact).max() <= 1e-5 * np.abs(exact).max()
+        if precision == "single":
+            assert np.array_equal(alone[0][:, 0], pairs[0][0][:, 0])
+            assert np.array_equal(alone[1][:, 0], pairs[0][1][:, 0])
 
 
 @njit
@@ -279,8 +290,12 @@ def test_the_kernels_blas_call_gives_numbas_np_dot_bits(dtype, order, shape, n_b
 
 
 def test_every_kernel_is_compiled_without_reference_counting():
-    """Every compiled function of the kernel runs without numba's reference counting (the
-    atomic counts cost a quarter of a one-member pass; integration.KERNEL)."""
+    """Every compiled function of the kernel, and of its tiled products, runs without numba's
+    reference counting (the atomic counts cost a quarter of a one-member pass;
+    integration.KERNEL)."""
     kernels = [f for f in vars(integration).values() if hasattr(f, "targetoptions")]
-    assert len(kernels) >= 17
+    assert len(kernels) >= 16  # and _split_product, an overload with _nrt=False in its options
+    tiles = list(tiled._TILES.values())
+    kernels += [f for f in vars(tiled).values() if hasattr(f, "targetoptions")] + tiles
+    assert len(tiles) == 13 and len(kernels) >= 16 + 13 + 3
     assert [f.__name__ for f in kernels if f.targetoptions.get("_nrt", True)] == []

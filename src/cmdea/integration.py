@@ -15,16 +15,16 @@ contiguous memory. No allocation happens inside the time-step loop.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
 from numba.core.errors import TypingError
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 from numba.np import linalg as _numba_linalg
 
+from cmdea import tiled
 from cmdea.vehicle import FIRST_WHEELSET_DOF, N_DOF, N_WHEELSETS
 
 N_VEHICLE = N_DOF  # numba freezes module-level integers as constants
@@ -60,15 +60,8 @@ class SineSplit(NamedTuple):
     fold_row: np.ndarray  # (modes,) row of that base mode in SplitWork.modes, -1: none
     odd: np.ndarray  # (N/2, odd base modes) shapes of modes 1, 3, ... on the first half
     even: np.ndarray  # (N/2, even base modes) modes 2, 4, ...
-    odd_t: np.ndarray  # transposes, C-contiguous (single precision: all four column-major)
-    even_t: np.ndarray
-    # The same four blocks as a batch (gemm) multiplies them: the arrays above in double; in
-    # single precision stored as this machine's BLAS runs a batch fastest
-    # (single_precision_split). A single member (gemv) uses the four above.
-    odd_batch: np.ndarray
-    even_batch: np.ndarray
-    odd_t_batch: np.ndarray
-    even_t_batch: np.ndarray
+    odd_t: np.ndarray  # their transposes; all four C-contiguous (the tiled product of a
+    even_t: np.ndarray  # block reads its transpose: _split_product)
 
 
 class SlabBlocks(NamedTuple):
@@ -111,7 +104,7 @@ def no_split() -> SineSplit:
     """The dense fallback: empty arrays of the split's types."""
     e2 = np.zeros((0, 0))
     e1 = np.zeros(0, np.int64)
-    return SineSplit(False, e1, np.zeros(0), e1, e2, e2, e2, e2, e2, e2, e2, e2)
+    return SineSplit(False, e1, np.zeros(0), e1, e2, e2, e2, e2)
 
 
 def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineSplit:
@@ -134,69 +127,26 @@ def sine_split(shapes: np.ndarray, points_x: np.ndarray, length: float) -> SineS
     n_odd = odd.shape[1]
     row = np.where(index < 0, -1, np.where(index % 2 == 0, index // 2, n_odd + index // 2))
     odd_t, even_t = np.ascontiguousarray(odd.T), np.ascontiguousarray(even.T)
-    split = SineSplit(True, index, sign, row.astype(np.int64), odd, even, odd_t, even_t,
-                      odd, even, odd_t, even_t)
+    split = SineSplit(True, index, sign, row.astype(np.int64), odd, even, odd_t, even_t)
     if not np.allclose(dense_from_split(split, n_points), shapes, rtol=0.0,
                        atol=1e-12 * np.abs(shapes).max()):
         return no_split()
     return split
 
 
-def single_precision_split(split: SineSplit, column_major_batches: bool | None = None
-                           ) -> SineSplit:
+def single_precision_split(split: SineSplit) -> SineSplit:
     """The split with its four shape blocks in single precision (float32), for a faster,
     rougher force evaluation: its products run in single precision (twice the numbers per
     vector instruction, half the memory), the rest of the time step in double. The shapes
     and the modal amplitudes they multiply are then rounded to 6e-8; the wheel acceleration
     moves by about 1e-6 of its maximum, but it is no longer smooth in the degrees at that
     level, which a finite-difference Jacobian sees (README, "Speed"). A dense fallback
-    (``exact`` False) is returned as it is.
-
-    The blocks a single member multiplies (sgemv) are stored column-major (Fortran order):
-    OpenBLAS then sees them transposed, the faster path (80 x 80: 0.42 -> 0.26 us). Which
-    storage a batch's sgemm runs faster with depends on OpenBLAS's kernels
-    (``column_major_batches``, None: :func:`blas_prefers_column_major_batches`): column-major
-    with its SkylakeX kernels (80 x 80 blocks, 9 members: 1.92 -> 1.22 us a product), row-major
-    with its Haswell kernels (4.54 -> 2.95 us, on an AMD Zen 3; docs/blas_layouts.py). A
-    batch's products give the same bits either way (measured on both; tests/test_split.py),
-    so the choice changes the speed, not the result. In double the kernel gained 1-2.5 %
-    column-major, so the double split stays row-major (README, "The single-precision blocks
-    stored column-major")."""
+    (``exact`` False) is returned as it is."""
     if not split.exact:
         return split
-    if column_major_batches is None:
-        column_major_batches = blas_prefers_column_major_batches()
-
-    def single(block: np.ndarray) -> np.ndarray:
-        return np.asfortranarray(block.astype(np.float32))
-
-    def batch(block: np.ndarray) -> np.ndarray:
-        return block if column_major_batches else np.ascontiguousarray(block)
-
-    odd, even, odd_t, even_t = (single(b) for b in (split.odd, split.even, split.odd_t,
-                                                    split.even_t))
-    return split._replace(odd=odd, even=even, odd_t=odd_t, even_t=even_t,
-                          odd_batch=batch(odd), even_batch=batch(even),
-                          odd_t_batch=batch(odd_t), even_t_batch=batch(even_t))
-
-
-# OpenBLAS core types (openblas_get_corename, as threadpoolctl reports it) that use the
-# SkylakeX kernels, where a batch's sgemm was measured faster on column-major blocks.
-_COLUMN_MAJOR_BATCH_CORES = frozenset({"skylakex", "cooperlake", "sapphirerapids"})
-
-
-@functools.cache
-def blas_prefers_column_major_batches() -> bool:
-    """Whether the single-precision blocks a batch multiplies are stored column-major: where
-    the OpenBLAS that numba's products call (scipy's) runs SkylakeX-family kernels, as
-    measured; row-major elsewhere, as measured on its Haswell kernels. Decided by the
-    library's core type, not by a timing, so that one machine always takes one path."""
-    import scipy.linalg.cython_blas  # noqa: F401 - loaded, so that threadpoolctl sees it
-    from threadpoolctl import threadpool_info
-
-    cores = {str(info.get("architecture", "")).lower() for info in threadpool_info()
-             if info.get("internal_api") == "openblas"}
-    return bool(cores & _COLUMN_MAJOR_BATCH_CORES)
+    odd, even, odd_t, even_t = (np.ascontiguousarray(b, dtype=np.float32)
+                                for b in (split.odd, split.even, split.odd_t, split.even_t))
+    return split._replace(odd=odd, even=even, odd_t=odd_t, even_t=even_t)
 
 
 def dense_from_split(split: SineSplit, n_points: int) -> np.ndarray:
@@ -461,14 +411,30 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
         _blas_dot(a, b, out)
 
 
-@njit(**KERNEL)
-def _split_product(one, batch, b, out):  # pragma: no cover - compiled
-    """out = block @ b, with the block stored as its BLAS path runs fastest: ``one`` for a
-    single member (gemv), ``batch`` for a batch (gemm); the same numbers either way."""
-    if b.shape[1] == 1:  # two calls, not one of a chosen block: the layouts stay typed apart
-        _matmul(one, b, out)
-    else:
-        _matmul(batch, b, out)
+def _split_product(block, block_t, b, out):  # pragma: no cover - typed by the overload
+    """out = block @ b for a split's block, given with its transpose ``block_t``."""
+
+
+@overload(_split_product, jit_options=dict(fastmath=True, nogil=True, _nrt=False))
+def _split_product_typed(block, block_t, b, out):
+    """The register-tiled product (:func:`cmdea.tiled.matmul`, which reads the block's
+    transpose), every term in order with one fused multiply-add: in single precision for
+    every batch, the same bits for a member whatever its batch; in double for a batch (on
+    OpenBLAS's Haswell kernels the very bits of its dgemm), while a single member keeps BLAS's
+    gemv, whose bits the records and the fits have always had."""
+    if block.dtype == types.float32:
+        def single_precision(block, block_t, b, out):
+            tiled.matmul(block_t, b, out)
+
+        return single_precision
+
+    def double_precision(block, block_t, b, out):
+        if b.shape[1] == 1:
+            _matmul(block, b, out)
+        else:
+            tiled.matmul(block_t, b, out)
+
+    return double_precision
 
 
 @njit(**KERNEL)
@@ -508,8 +474,8 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     n_odd = split.odd.shape[1]
     base = sw.modes
     _fold(split, modal, base)
-    _split_product(split.odd, split.odd_batch, base[:n_odd], sw.half_sum)
-    _split_product(split.even, split.even_batch, base[n_odd:], sw.half_diff)
+    _split_product(split.odd, split.odd_t, base[:n_odd], sw.half_sum)
+    _split_product(split.even, split.even_t, base[n_odd:], sw.half_diff)
     n = points.shape[0]
     for i in range(n // 2):
         for b in range(n_batch):
@@ -535,8 +501,8 @@ def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compile
             sw.half_diff[i, b] = p - q
     n_odd = split.odd.shape[1]
     base = sw.modes
-    _split_product(split.odd_t, split.odd_t_batch, sw.half_sum, base[:n_odd])
-    _split_product(split.even_t, split.even_t_batch, sw.half_diff, base[n_odd:])
+    _split_product(split.odd_t, split.odd, sw.half_sum, base[:n_odd])
+    _split_product(split.even_t, split.even, sw.half_diff, base[n_odd:])
     for k in range(modal.shape[0]):
         r = split.fold_row[k]
         sg = split.fold_sign[k]
@@ -1005,13 +971,13 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
     half_sum = sw.half_sum
     half_diff = sw.half_diff
     _fold(split, modal, base)
-    _split_product(split.odd, split.odd_batch, base[:n_odd], half_sum)
-    _split_product(split.even, split.even_batch, base[n_odd:], half_diff)
+    _split_product(split.odd, split.odd_t, base[:n_odd], half_sum)
+    _split_product(split.even, split.even_t, base[n_odd:], half_diff)
     _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
     _pairs(half_sum, half_diff, scratch, keep, sign, kept, blocks.shapes.shape[0])
     _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
-    _split_product(split.odd_t, split.odd_t_batch, half_sum, base[:n_odd])
-    _split_product(split.even_t, split.even_t_batch, half_diff, base[n_odd:])
+    _split_product(split.odd_t, split.odd, half_sum, base[:n_odd])
+    _split_product(split.even_t, split.even, half_diff, base[n_odd:])
     for k in range(a_other.shape[0]):
         r = split.fold_row[k]
         if r < 0:
