@@ -891,7 +891,7 @@ def _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab):  # pragma: no c
     per slab, slabs * batch); ``slab_modal`` is overwritten by the product."""
     nm = slab_modal.shape[0]
     n_batch = a_slab.shape[1]
-    _matmul(blocks.shapes_t, scratch, slab_modal)
+    tiled.matmul_rows(blocks.shapes_t, scratch, slab_modal)
     if n_batch == 1:
         for j in range(a_slab.shape[0] // nm):
             for m in range(nm):
@@ -921,7 +921,7 @@ def _slab_side(points, slab_modal, keep, sign, kept, point_slab, point_shapes, b
     if blocks.exact:
         per = blocks.shapes.shape[0]
         n_slabs = a_slab.shape[0] // nm
-        _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
+        tiled.matmul_rows(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v there
         for j in range(n_slabs):
             col = j * n_batch
             for p in range(per):
@@ -973,7 +973,7 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
     _fold(split, modal, base)
     _split_product(split.odd, split.odd_t, base[:n_odd], half_sum)
     _split_product(split.even, split.even_t, base[n_odd:], half_diff)
-    _matmul(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v at their points
+    tiled.matmul_rows(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v there
     _pairs(half_sum, half_diff, scratch, keep, sign, kept, blocks.shapes.shape[0])
     _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
     _split_product(split.odd_t, split.odd, half_sum, base[:n_odd])
