@@ -28,6 +28,7 @@ an edit here, clear ``src/cmdea/__pycache__`` (a fresh checkout starts cold).
 
 from __future__ import annotations
 
+import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
@@ -295,7 +296,7 @@ def _columns(a, x, c, j0, cols, m, b, k_count):  # pragma: no cover - compiled
     """Columns j0 .. j0 + cols - 1 of c, every row."""
     n = _lanes(a)
     vector_rows = m - m % n
-    i0 = 0
+    i0 = np.intp(0)  # (see j0 in matmul)
     if cols == 1:  # one column: four vectors a tile, so that four sums are in flight
         while i0 + 4 * n <= vector_rows:
             _t4_1(a, x, c, i0, j0, m, b, k_count)
@@ -335,7 +336,7 @@ def matmul(a_t, x, c):  # pragma: no cover - compiled
     k_count = x.shape[0]
     # The batch in groups of at most six columns, as even as possible (10 = 5 + 5, 9 = 5 + 4).
     groups = (b + MAX_COLUMNS - 1) // MAX_COLUMNS
-    j0 = 0
+    j0 = np.intp(0)  # not the literal 0: numba would compile each callee for it too
     for g in range(groups):
         cols = (b - j0) // (groups - g)
         _columns(a_t, x, c, j0, cols, m, b, k_count)
@@ -401,7 +402,7 @@ _r2_4, _r2_1, _r1_4, _r1_1 = (_ROW_TILES[s] for s in ((2, 4), (2, 1), (1, 4), (1
 def _row_block(a, x, c, i0, rows, n_cols, k_count):  # pragma: no cover - compiled
     """Rows i0 .. i0 + rows - 1 (rows 1 or 2) of c, every column."""
     n = _lanes(a)
-    j0 = 0
+    j0 = np.intp(0)  # not the literal 0: numba would compile each callee for it too
     while j0 + 4 * n <= n_cols:
         if rows == 2:
             _r2_4(a, x, c, i0, j0, n_cols, k_count)
@@ -430,7 +431,7 @@ def matmul_rows(a, x, c):  # pragma: no cover - compiled
     _check_layouts(a, x, c)
     m, n_cols = c.shape
     k_count = x.shape[0]
-    i0 = 0
+    i0 = np.intp(0)  # (see j0 in matmul)
     while i0 + 2 <= m:
         _row_block(a, x, c, i0, 2, n_cols, k_count)
         i0 += 2
