@@ -7,7 +7,10 @@ afresh in this process; the difference of two variants is the cost of the part b
 A variant integrates a wrong model (forces left out): only its time means anything. Printed per
 variant: best of 3 passes for one member, best of 2 for a batch of 10 (per vector).
 
-    OPENBLAS_NUM_THREADS=1 python docs/profile_kernel.py
+    OPENBLAS_NUM_THREADS=1 python docs/profile_kernel.py [double|single] [batch]
+
+``single``: the sine products in single precision, as the GA methods simulate; ``batch``: the
+members of the batch timed beside one member (10 by default; the GA's windows have 9).
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ def _variant(edits: list[tuple[str, str | None]], index: int):
     return module
 
 
-def _time(kernel, model, n_batch: int, repeat: int) -> float:
+def _time(kernel, model, data, n_batch: int, repeat: int) -> float:
     damage = np.zeros((n_batch, model.geometry.n_units))
     damage[:, 40:44] = 0.5
     state = model.static_state(damage)
@@ -74,22 +77,26 @@ def _time(kernel, model, n_batch: int, repeat: int) -> float:
         X, V, A, A_prev = (_dof_major(a) for a in (state.X, state.V, state.A, state.A_prev))
         contact = _dof_major(state.contact)
         out = (np.zeros((n, n_batch)), np.zeros((n, n_batch, 4)), np.zeros((n, n_batch, 10)))
-        work = kernel.make_work(model._data, model.geometry.slabs, n_batch)
+        work = kernel.make_work(data, model.geometry.slabs, n_batch)
         t0 = time.process_time()
         kernel.zhai_run(X, V, A, A_prev, contact, True, 0, n, model.h, 0.5, 0.5, 1, *out, keep,
-                        model._data, kernel.shared_members(), work)
+                        data, kernel.shared_members(), work)
         best = min(best, time.process_time() - t0)
     return best / n_batch
 
 
 def main() -> None:
+    precision = sys.argv[1] if len(sys.argv) > 1 else "double"
+    n_batch = int(sys.argv[2]) if len(sys.argv) > 2 else 10
     threadpool_limits(1)
     model = _model()
-    print(f"{'variant':45s} {'one member':>11s} {'batch of 10':>12s}  (CPU s per vector)")
+    data = model._kernel_data_in(precision)
+    print(f"{precision} precision; {'variant':34s} {'one member':>11s} "
+          f"{f'batch of {n_batch}':>12s}  (CPU s per vector)")
     for i, (name, edits) in enumerate(CUTS):
         kernel = _variant(edits, i)
-        one, ten = _time(kernel, model, 1, 3), _time(kernel, model, 10, 2)
-        print(f"{name:45s} {one:11.4f} {ten:12.4f}", flush=True)
+        one, batch = _time(kernel, model, data, 1, 3), _time(kernel, model, data, n_batch, 2)
+        print(f"{name:45s} {one:11.4f} {batch:12.4f}", flush=True)
 
 
 if __name__ == "__main__":
