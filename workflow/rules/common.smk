@@ -70,16 +70,19 @@ def script_inputs(name: str) -> dict:
 # ---------------------------------------------------------------------------------- resources
 # Per job, for a scheduler (mem_mb: MB, runtime: minutes); every cmdea job runs on one core
 # (threads: 1; BLAS is held to one thread). From the benchmark files (results/benchmarks/):
-# the largest resident memory of any cmdea job was 262 MB (effect index, CI track) and 222 MB
-# on the paper's 100-unit track, so 600 MB leaves room; the runtimes are several times the
-# CPU time of the paper's track (one estimation: up to 117 s, the regular GA 94 s; a pass
-# 5 s), since a queue kills a job at its limit. See the README, "Resources".
+# with the compiled kernel loaded from the cache the largest resident memory of any cmdea job
+# was 262 MB (effect index, CI track) and 292 MB on the paper's 100-unit track; a job that
+# compiles the kernel on a cold cache needs more (the full study's first jobs 425-443 MB, one
+# process compiling both precisions 586 MB), so the rules that simulate ask 1000 MB; the
+# runtimes are several times the CPU time of the paper's track (one estimation: up to 117 s,
+# the regular GA 94 s; a pass 5 s), since a queue kills a job at its limit. See the README,
+# "Resources".
 RESOURCES = {
     "irregularity": {"mem_mb": 600, "runtime": 5},
-    "simulate": {"mem_mb": 600, "runtime": 5},
+    "simulate": {"mem_mb": 1000, "runtime": 5},
     "noise": {"mem_mb": 600, "runtime": 5},
-    "effect_index": {"mem_mb": 600, "runtime": 10},
-    "estimate": {"mem_mb": 600, "runtime": 15},
+    "effect_index": {"mem_mb": 1000, "runtime": 10},
+    "estimate": {"mem_mb": 1000, "runtime": 15},
 }
 
 
