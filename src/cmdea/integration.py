@@ -9,8 +9,9 @@ with psi = phi = 1/2, and psi = phi = 0 on the first step. Stable for h * omega_
 The force evaluation is written out for the modal vehicle–slab-track model (all track modes
 are mass-normalised, so M is the identity there) and for a whole batch of damage vectors at
 once: the state is stored DOF-major (n_dof x batch), so the four large modal couplings are
-matrix products over the whole batch, done by BLAS; everything else is a loop over
-contiguous memory. No allocation happens inside the time-step loop.
+matrix products over the whole batch (the sine and slab blocks register-tiled,
+:mod:`cmdea.tiled`; the rest BLAS); everything else is a loop over contiguous memory. No
+allocation happens inside the time-step loop.
 """
 
 from __future__ import annotations
