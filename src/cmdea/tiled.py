@@ -239,19 +239,20 @@ def _tile_source(vectors: int, cols: int) -> tuple[str, str]:
     return name, source
 
 
-def _build_tiles() -> dict[tuple[int, int], object]:
-    tiles = {}
+def _build(source_of, shapes) -> dict[tuple[int, int], object]:
+    """The compiled tile of each shape, from its generated source (``source_of(*shape)``)."""
     namespace = {"_lanes": _lanes, "_zero": _zero, "_load": _load, "_broadcast": _broadcast,
                  "_fma": _fma, "_store": _store, "_store_run": _store_run}
-    shapes = [(v, w) for v in (1, 2) for w in range(1, MAX_COLUMNS + 1)] + [(4, 1)]
-    for vectors, cols in shapes:
-        name, source = _tile_source(vectors, cols)
+    tiles = {}
+    for shape in shapes:
+        name, source = source_of(*shape)
         exec(compile(source, f"<cmdea.tiled {name}>", "exec"), namespace)  # noqa: S102
-        tiles[vectors, cols] = njit(**OPTIONS)(namespace[name])
+        tiles[shape] = njit(**OPTIONS)(namespace[name])
     return tiles
 
 
-_TILES = _build_tiles()
+_TILES = _build(_tile_source,
+                [(v, w) for v in (1, 2) for w in range(1, MAX_COLUMNS + 1)] + [(4, 1)])
 (_t1_1, _t1_2, _t1_3, _t1_4, _t1_5, _t1_6) = (_TILES[1, w] for w in range(1, 7))
 (_t2_1, _t2_2, _t2_3, _t2_4, _t2_5, _t2_6) = (_TILES[2, w] for w in range(1, 7))
 _t4_1 = _TILES[4, 1]
@@ -383,18 +384,7 @@ def _row_tile_source(rows: int, vectors: int) -> tuple[str, str]:
                                   loads=loads, fmas=fmas, stores=stores)
 
 
-def _build_row_tiles() -> dict[tuple[int, int], object]:
-    tiles = {}
-    namespace = {"_lanes": _lanes, "_zero": _zero, "_load": _load, "_broadcast": _broadcast,
-                 "_fma": _fma, "_store_run": _store_run}
-    for rows, vectors in ((2, 4), (2, 1), (1, 4), (1, 1)):
-        name, source = _row_tile_source(rows, vectors)
-        exec(compile(source, f"<cmdea.tiled {name}>", "exec"), namespace)  # noqa: S102
-        tiles[rows, vectors] = njit(**OPTIONS)(namespace[name])
-    return tiles
-
-
-_ROW_TILES = _build_row_tiles()
+_ROW_TILES = _build(_row_tile_source, [(2, 4), (2, 1), (1, 4), (1, 1)])
 _r2_4, _r2_1, _r1_4, _r1_1 = (_ROW_TILES[s] for s in ((2, 4), (2, 1), (1, 4), (1, 1)))
 
 
