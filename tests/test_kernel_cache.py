@@ -115,3 +115,46 @@ def test_a_plain_function_is_called_without_a_lock():
 
     assert jitcache.call(lambda a, b: a + b, 1, 2) == 3
     assert jitcache._depth == 0
+
+
+_PRODUCT = """
+import numpy as np
+from cmdea import tiled
+a, x, c = np.ones((3, 4)), np.ones((4, 9)), np.zeros((3, 9))
+tiled.matmul_rows(a, x, c)
+assert np.all(c == 4.0)
+print(sum(tiled.matmul_rows.stats.cache_hits.values()))
+"""
+
+
+def test_an_edit_of_any_kernel_source_recompiles_the_cached_kernel(tmp_path):
+    """numba keys a cached function on its own file only; the kernel's code also holds the
+    tiled products and vehicle.py's constants. Here a cached function of tiled.py must be
+    compiled afresh after an edit of vehicle.py (with numba's own key it was loaded: checked),
+    and still be loaded after an edit of a module the kernel does not depend on."""
+    import shutil
+
+    import cmdea
+
+    package = tmp_path / "src" / "cmdea"
+    shutil.copytree(os.path.dirname(cmdea.__file__), package,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"),
+           "PYTHONPATH": str(tmp_path / "src"), "OPENBLAS_NUM_THREADS": "1"}
+
+    def hits() -> int:
+        run = subprocess.run([sys.executable, "-c", _PRODUCT], env=env, cwd=tmp_path,
+                             check=True, capture_output=True, text=True)
+        return int(run.stdout.split()[-1])
+
+    def edit(name: str) -> None:
+        with open(package / name, "a") as source:
+            source.write("# edited\n")
+
+    assert hits() == 0  # compiled and saved
+    assert hits() == 1  # loaded
+    edit("model.py")  # not a kernel source
+    assert hits() == 1
+    edit("vehicle.py")
+    assert hits() == 0  # compiled afresh
+    assert hits() == 1

@@ -25,8 +25,10 @@ from numba.core.errors import TypingError
 from numba.extending import intrinsic, overload
 from numba.np import linalg as _numba_linalg
 
-from cmdea import tiled
+from cmdea import jitcache, tiled
 from cmdea.vehicle import FIRST_WHEELSET_DOF, N_DOF, N_WHEELSETS
+
+jitcache.key_on_kernel_sources()  # (done by tiled already; before anything here is decorated)
 
 N_VEHICLE = N_DOF  # numba freezes module-level integers as constants
 W0 = FIRST_WHEELSET_DOF

@@ -18,10 +18,18 @@ writes a new entry's index before its data, and another process's later entry re
 index). Such a call does not wait for another process's compile of *other* types (a study's
 double-precision records while the single-precision GA kernel compiles). Anything else, or any
 doubt (numba's internals read differently), goes through the lock.
+
+numba keys a cached function on the content of its own source file, but the kernel's machine
+code also holds what it calls in ``tiled.py`` and the constants it reads from ``vehicle.py``:
+an edit there alone would leave the old kernel in the cache, run by every later process.
+:func:`key_on_kernel_sources` (called by those modules before they compile anything) keys
+every cached function of the kernel's modules on all of :data:`KERNEL_SOURCES` instead.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 import sys
 import threading
@@ -30,6 +38,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
+from numba.core import caching
 
 try:
     import fcntl
@@ -37,6 +46,12 @@ except ImportError:  # pragma: no cover - not POSIX: no lock, numba's own behavi
     fcntl = None
 
 LOCK_NAME = "cmdea-compile.lock"
+
+# The modules whose source the compiled kernel depends on: the time-step loop, the tiled
+# products it calls and the vehicle's constants it freezes.
+KERNEL_SOURCES = ("integration.py", "tiled.py", "vehicle.py")
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+_KERNEL_PATHS = frozenset(os.path.join(_PACKAGE, name) for name in KERNEL_SOURCES)
 
 _ready: set[tuple] = set()
 _held = threading.RLock()
@@ -134,3 +149,50 @@ def _acquire(path: str):
               file=sys.stderr)
         _warned = True
     return None
+
+
+# ----------------------------------------------------------------------- the kernel's sources
+@functools.cache
+def _file_hash(path: str, st_mtime_ns: int, st_size: int) -> bytes:
+    with open(path, "rb") as handle:  # mtime and size in the key: an edit is hashed anew
+        return hashlib.sha256(handle.read()).digest()
+
+
+def kernel_sources_stamp() -> bytes:
+    """One hash of the content of every file of :data:`KERNEL_SOURCES`."""
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        path = os.path.join(_PACKAGE, name)
+        st = os.stat(path)
+        digest.update(name.encode() + b"\0" + _file_hash(path, st.st_mtime_ns, st.st_size))
+    return digest.digest()
+
+
+class _KernelSourcesStamp:
+    """A numba cache locator's mixin: a kernel module's functions are fresh only while every
+    kernel source is unchanged (numba's own stamp: their own file's content)."""
+
+    def get_source_stamp(self):
+        stamp = super().get_source_stamp()
+        if os.path.abspath(self._py_file) in _KERNEL_PATHS:
+            return stamp, kernel_sources_stamp()
+        return stamp
+
+
+def key_on_kernel_sources() -> None:
+    """Make numba's file-backed cache locators stamp the kernel's modules with
+    :func:`kernel_sources_stamp` (idempotent; before the modules' functions are decorated,
+    since numba picks a function's locator then). Other files keep numba's own stamp. Where
+    numba's cache internals are not as read here (numba 0.68), nothing changes."""
+    impl = getattr(caching, "CacheImpl", None)
+    classes = getattr(impl, "_locator_classes", None)
+    if not isinstance(classes, list):  # pragma: no cover - another numba
+        return
+    mixin = getattr(caching, "_SourceFileBackedLocatorMixin", None)
+    if mixin is None or not hasattr(mixin, "get_source_stamp"):  # pragma: no cover
+        return
+    for i, cls in enumerate(classes):
+        # Only the locators that stamp a plain source file (not a zip's member, say).
+        if (isinstance(cls, type) and issubclass(cls, mixin)
+                and cls.get_source_stamp is mixin.get_source_stamp):
+            classes[i] = type(cls.__name__, (_KernelSourcesStamp, cls), {"__module__": __name__})

@@ -22,8 +22,9 @@ to 6 columns of accumulators; LLVM's vector types reach numba through the ``Vect
 five intrinsics (zero, load, broadcast, fused multiply-add, strided store). Rows beyond a
 multiple of the lane count run through a scalar loop of the same order.
 
-numba's cache of the kernel that calls ``matmul`` is keyed on integration.py's source: after
-an edit here, clear ``src/cmdea/__pycache__`` (a fresh checkout starts cold).
+numba's cache of this module's functions, and of the kernel that calls them, is keyed on the
+content of every kernel source (:func:`cmdea.jitcache.key_on_kernel_sources`), so an edit here
+recompiles the kernel too.
 """
 
 from __future__ import annotations
@@ -35,6 +36,9 @@ from numba.core import cgutils
 from numba.core.errors import TypingError
 from numba.extending import intrinsic, models, register_model
 
+from cmdea import jitcache
+
+jitcache.key_on_kernel_sources()  # before anything here is decorated
 __all__ = ["matmul", "matmul_rows"]
 
 OPTIONS = dict(fastmath=False, nogil=True, _nrt=False)  # fastmath off: the sum keeps its order
