@@ -51,7 +51,8 @@ LOCK_NAME = "cmdea-compile.lock"
 # products it calls and the vehicle's constants it freezes.
 KERNEL_SOURCES = ("integration.py", "tiled.py", "vehicle.py")
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
-_KERNEL_PATHS = frozenset(os.path.join(_PACKAGE, name) for name in KERNEL_SOURCES)
+_KERNEL_FILES = tuple((name, os.path.join(_PACKAGE, name)) for name in KERNEL_SOURCES)
+_KERNEL_PATHS = frozenset(path for _, path in _KERNEL_FILES)
 
 _ready: set[tuple] = set()
 _held = threading.RLock()
@@ -161,8 +162,7 @@ def _file_hash(path: str, st_mtime_ns: int, st_size: int) -> bytes:
 def kernel_sources_stamp() -> bytes:
     """One hash of the content of every file of :data:`KERNEL_SOURCES`."""
     digest = hashlib.sha256()
-    for name in KERNEL_SOURCES:
-        path = os.path.join(_PACKAGE, name)
+    for name, path in _KERNEL_FILES:
         st = os.stat(path)
         digest.update(name.encode() + b"\0" + _file_hash(path, st.st_mtime_ns, st.st_size))
     return digest.digest()
