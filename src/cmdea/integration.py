@@ -251,6 +251,7 @@ class KernelWork(NamedTuple):
     """
 
     sin_table: np.ndarray  # (4, rail modes) rail mode shapes at the wheels
+    sin_table_t: np.ndarray  # (rail modes, 4) the same, transposed, for a batch; else empty
     sin_members: np.ndarray  # (4, rail modes, batch) those of members of their own, or empty
     rail: np.ndarray  # (rail modes, batch)
     pad: np.ndarray  # (pads, batch)
@@ -282,6 +283,7 @@ def make_work(data: KernelData, n_slabs: int, n_batch: int, own: bool = False) -
 
     return KernelWork(
         np.zeros((N_WHEELS, n_rail)),
+        np.zeros((n_rail if n_batch > 1 else 0, N_WHEELS)),
         np.zeros((N_WHEELS, n_rail, n_batch) if own else (0, 0, 0)),
         np.zeros((n_rail, n_batch)),
         np.zeros((n_pads, n_batch)),
@@ -584,10 +586,10 @@ def _mortar_each(q_sup, v_sup, q_slab, v_slab, a_sup, a_slab, keep, data, work):
 
 
 @njit(**KERNEL)
-def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - compiled
+def _sine_table(wheel_x, wavenumber, scale, sin_table, sin_table_t):  # pragma: no cover
     """Rail mode shapes at the four wheels, sin(k theta_j), by the Chebyshev recurrence
     s_(k+1) = 2 cos(theta) s_k - s_(k-1); the four wheels' recurrences run side by side, so
-    that each hides the others' latency."""
+    that each hides the others' latency. ``sin_table_t`` (unless empty) gets the transpose."""
     t0, t1, t2, t3 = (wavenumber * wheel_x[0], wavenumber * wheel_x[1],
                       wavenumber * wheel_x[2], wavenumber * wheel_x[3])
     c0, c1, c2, c3 = 2.0 * math.cos(t0), 2.0 * math.cos(t1), 2.0 * math.cos(t2), \
@@ -603,6 +605,11 @@ def _sine_table(wheel_x, wavenumber, scale, sin_table):  # pragma: no cover - co
         s1, p1 = c1 * s1 - p1, s1
         s2, p2 = c2 * s2 - p2, s2
         s3, p3 = c3 * s3 - p3, s3
+    if sin_table_t.shape[0] == 0:
+        return
+    for k in range(sin_table.shape[1]):
+        for j in range(N_WHEELS):
+            sin_table_t[k, j] = sin_table[j, k]
 
 
 @njit(**KERNEL)
@@ -623,7 +630,7 @@ def _own_member_terms(X, V, A, contact, step, data, members, work):  # pragma: n
     ca_k, ca_c = members.ca_stiffness, members.ca_damping
     for b in range(n_batch):
         _sine_table(members.wheel_x[step, b], data.rail_wavenumber, data.rail_scale,
-                    sines[:, :, b])
+                    sines[:, :, b], work.sin_table_t[:0])
     for j in range(N_WHEELS):
         row = contact[j]
         row[:] = 0.0
@@ -711,13 +718,14 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
     v_sup = V[i_support:]
     a_sup = A[i_support:]
 
-    _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table)
+    _sine_table(data.wheel_x[step], data.rail_wavenumber, data.rail_scale, sin_table,
+                work.sin_table_t)
 
     # Hertz contact, loss of contact allowed. The rail under each wheel: a dot product for a
-    # single member, one product for a batch (with the wheel loads' product below: a step of
-    # ten members 54.2 -> 51.1 us, microbenchmark of the force evaluation).
+    # single member, one tiled product for a batch (4 x 228 by 9 columns: 0.63 us against
+    # 1.86 us through BLAS's gemm, which packs both operands at every call; the same bits).
     if n_batch > 1:
-        _matmul(sin_table, q_rail, contact)
+        tiled.matmul(work.sin_table_t, q_rail, contact)
     for j in range(N_WHEELS):
         row = contact[j]
         if n_batch == 1:
