@@ -761,7 +761,9 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 f -= 2.0 * contact[i - W0, b]
             A[i, b] = f / vehicle_mass[i]
 
-    # Free modal terms, and the wheel loads on the rail (for a batch, one product). Where the
+    # Free modal terms, and the wheel loads on the rail (for a batch, the four wheels' sum in
+    # one loop with the rail's own term: 1.55 against 2.33 us a step of nine through BLAS's
+    # gemm and a second loop; the same bits, each sum in the order of the wheels). Where the
     # coefficients are scalars, one flat loop over the contiguous block (``_combine``): a loop
     # over rows around one over the batch pays its overhead at every row.
     if n_batch == 1:
@@ -771,11 +773,19 @@ def _shared_terms(X, V, A, contact, step, data, work):  # pragma: no cover - com
                 f += contact[j, 0] * sin_table[j, k]
             a_rail[k, 0] = f
     else:
-        _matmul(sin_table.T, contact, a_rail)
+        sin_t = work.sin_table_t
+        c0, c1, c2, c3 = contact[0], contact[1], contact[2], contact[3]
         for k in range(n_rail):
             w2 = data.rail_omega2[k]
+            s0, s1, s2, s3 = sin_t[k, 0], sin_t[k, 1], sin_t[k, 2], sin_t[k, 3]
+            row = a_rail[k]
+            q_k = q_rail[k]
             for b in range(n_batch):
-                a_rail[k, b] -= w2 * q_rail[k, b]
+                f = s0 * c0[b]
+                f += s1 * c1[b]
+                f += s2 * c2[b]
+                f += s3 * c3[b]
+                row[b] = f - w2 * q_k[b]
     _combine(pad_k, q_rail, pad_c, v_rail, work_rail)
     # The slabs' k q + c v for the pads and the mortar, laid out (slab modes, slabs * batch)
     # for the slab-side products; loops over slab and mode, since an integer division of the
