@@ -1,7 +1,9 @@
 """The kernel's small products: OpenBLAS (as the kernel called it) against cmdea.tiled.
 
-For each of the kernel's block shapes and batch sizes: µs a product (best of ``rounds`` x
-20 000 calls, wall time, BLAS one thread) through ``integration._matmul`` (numba's BLAS call:
+For each of the kernel's block shapes and batch sizes (the sine blocks, the slab blocks, and
+the rail under the four wheels, whose batch product the kernel also tiles): µs a product
+(best of ``rounds`` x 20 000 calls, wall time, BLAS one thread) through
+``integration._matmul`` (numba's BLAS call:
 gemv for one column, gemm otherwise; for a batch the block row-major as OpenBLAS's Haswell
 kernels ran it fastest, for one member in single precision column-major) and through the
 tiled product, and whether the two give the same bits.
@@ -81,6 +83,16 @@ def main() -> None:
             t_tiled = _best(_tiled_rows, (a, x, c_tiled), rounds)
             print(f"float64 {m:3d} x {k:3d} x {n:3d}: {t_blas:6.2f} {t_tiled:6.2f} "
                   f"{t_blas / t_tiled:5.2f}x {np.array_equal(c_blas, c_tiled)}", flush=True)
+    print("the rail under the four wheels (the contact), float64 (4 x rail modes x batch): "
+          "OpenBLAS us, tiled us, ratio, same bits")
+    for b in (2, 5, 9, 10):
+        sines = rng.standard_normal((4, 228))
+        x = rng.standard_normal((228, b))
+        c_blas, c_tiled = np.zeros((4, b)), np.zeros((4, b))
+        t_blas = _best(_blas, (sines, x, c_blas), rounds)
+        t_tiled = _best(_tiled, (np.ascontiguousarray(sines.T), x, c_tiled), rounds)
+        print(f"float64   4 x 228 x {b:2d}: {t_blas:6.2f} {t_tiled:6.2f} "
+              f"{t_blas / t_tiled:5.2f}x {np.array_equal(c_blas, c_tiled)}", flush=True)
 
 
 if __name__ == "__main__":
