@@ -27,7 +27,6 @@ products in single precision, nine new children a generation).
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -38,18 +37,14 @@ sys.path.insert(0, str(Path(__file__).parent))
 import profile_kernel  # noqa: E402  (the cuts of the kernel, docs/profile_kernel.py)
 
 from cmdea.integration import N_VEHICLE, N_WHEELS  # noqa: E402
-from cmdea_bench import _model  # noqa: E402
+from cmdea_bench import _best_of_both, _model  # noqa: E402
 
 F32, F64 = 4, 8  # bytes
 
 
 def _best(fn, repeat: int = 5) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        times.append(time.process_time() - t0)
-    return min(times)
+    """Best process CPU time of ``repeat`` calls."""
+    return _best_of_both(fn, repeat)[1]
 
 
 def gemm_rate(dtype) -> float:
