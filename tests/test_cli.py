@@ -326,3 +326,22 @@ def test_parser_and_method_names_start_without_the_model():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_the_config_reader_reads_every_shipped_yaml_as_pyyaml_does():
+    """cmdea reads its YAML through libyaml's parser where PyYAML has it (config.read_yaml);
+    every YAML file of the repository must come out as PyYAML's own safe loader reads it."""
+    from pathlib import Path
+
+    from cmdea.config import read_yaml
+
+    root = Path(__file__).parents[1]
+    files = sorted(p for pattern in ("config/**/*.yaml", "workflow/**/*.yaml", "tests/**/*.yaml")
+                   for p in root.glob(pattern))
+    assert any(p.name == "model.yaml" for p in files)
+    for path in files:
+        text = path.read_text()
+        assert read_yaml(text) == yaml.safe_load(text), path.name
+    bad = "a: [1, 2\n"
+    with pytest.raises(yaml.YAMLError):
+        read_yaml(bad)

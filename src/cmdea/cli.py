@@ -391,10 +391,10 @@ def _recorded_geometry(attrs: dict) -> dict | None:
     """The track layout a simulated file records (the model's own, a lead-in apart), or None for
     a campaign record, whose /config holds the instrument settings: its positions are checked
     against the model's pass instead."""
-    from cmdea.config import values
+    from cmdea.config import read_yaml, values
 
     try:
-        geometry = values(yaml.safe_load(str(attrs["config"])) or {}).get("geometry")
+        geometry = values(read_yaml(str(attrs["config"])) or {}).get("geometry")
     except (yaml.YAMLError, AttributeError, TypeError, KeyError):
         return None
     return geometry if isinstance(geometry, dict) else None
@@ -506,15 +506,14 @@ def cmd_bench(args) -> None:
     import json
     from pathlib import Path
 
-    import yaml
-
+    from cmdea.config import read_yaml
     from cmdea_bench import run_bench
 
     damage = args.damage
     workflow_config = Path("config/config.yaml")  # the paper's case lives in the workflow config
     if damage is None and not args.no_estimation and workflow_config.is_file():
         with open(workflow_config) as fh:
-            damage = (yaml.safe_load(fh) or {}).get("damage")
+            damage = (read_yaml(fh) or {}).get("damage")
     report = run_bench(
         quick=args.quick,
         damage=None if args.no_estimation else damage,
