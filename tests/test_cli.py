@@ -345,3 +345,19 @@ def test_the_config_reader_reads_every_shipped_yaml_as_pyyaml_does():
     bad = "a: [1, 2\n"
     with pytest.raises(yaml.YAMLError):
         read_yaml(bad)
+
+
+def test_compile_records_the_precision_and_refuses_a_directory(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "kernels" / "double.json"
+    assert main(["compile", "--precision", "double", "-o", str(out)]) == 0
+    record = json.loads(out.read_text())
+    assert record["precision"] == "double"
+    assert isinstance(record["compiled"], bool) and record["wall_s"] >= 0
+    assert main(["compile", "--precision", "double", "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "-o" in err[0]
+    with pytest.raises(SystemExit) as exc:
+        main(["compile", "--precision", "half", "-o", str(tmp_path / "x.json")])
+    assert exc.value.code == 2 and not (tmp_path / "x.json").exists()

@@ -6,15 +6,16 @@ maximum, members 9-10 and a single member not; this test failed there (checked).
 single-precision sine products (the GA methods' default) are a kernel of their own types and
 are checked the same way.
 
-A process's first call of a kernel waits for the compile lock (cmdea.jitcache), so that two
-processes never write the cache at once, unless the cache holds that call's code completely
-(an entry saved since the kernel's index last changed): then it only loads, and does not wait
-for another process's compile."""
+The locks of cmdea.jitcache: a process's first call of a kernel waits for another process
+that compiles the same kernel with the same types, not for one with other types (the two
+precisions compile side by side on a cold cache, and the cache then holds each one's own
+code); a save of compiled code waits for the cache directory's save lock."""
 
 from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -28,6 +29,7 @@ import sys
 import numpy as np
 from threadpoolctl import threadpool_limits
 threadpool_limits(1)
+from cmdea import integration, jitcache
 from cmdea.config import load_config, model_parameters
 from cmdea.irregularity import sample_profile
 from cmdea.model import CoupledModel
@@ -40,14 +42,27 @@ damage = np.zeros((10, model.geometry.n_units))
 for row in damage:
     row[rng.integers(0, row.size, 4)] = rng.random(4)
 start = model.static_state(damage)
+locks = []  # the compile lock of each first call of the time-step loop
+call = jitcache.call
+def spy(kernel, *args):
+    if kernel is integration.zhai_run:
+        locks.append(jitcache.compile_lock_path(kernel, args))
+    return call(kernel, *args)
+jitcache.call = spy
+def double():
+    return np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
+                      model.simulate(damage, start).wheel_acceleration])
 def single():
     return model.simulate(damage, start, precision="single").wheel_acceleration
-if sys.argv[2] == "single":
+if sys.argv[2] == "locks":
+    double(), single()
+    print(locks[0], locks[-1])
+elif sys.argv[2] == "single":
     np.save(sys.argv[1], single())
-else:  # in this order: the single-precision loop is compiled, and saved, last
-    np.save(sys.argv[1], np.vstack([model.simulate(damage[:1]).wheel_acceleration[:, 1:],
-                                    model.simulate(damage, start).wheel_acceleration,
-                                    single()]))
+elif sys.argv[2] == "double":
+    np.save(sys.argv[1], double())
+else:
+    np.save(sys.argv[1], np.vstack([double(), single()]))
 """
 
 
@@ -55,58 +70,108 @@ def _cache_files(cache) -> dict:
     return {p: p.stat().st_mtime_ns for p in cache.rglob("*") if p.suffix in (".nbi", ".nbc")}
 
 
+def _run(env, out, which, **kw):
+    return subprocess.Popen([sys.executable, "-c", _PASS, str(out), which], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
+
+
+def _finish(job, timeout=300) -> str:
+    out, err = job.communicate(timeout=timeout)
+    assert job.returncode == 0, err.decode()
+    return out.decode()
+
+
+def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
+    cache = tmp_path / "numba_cache"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "OPENBLAS_NUM_THREADS": "1"}
+    # A cold cache: the two precisions compiled at the same time by two processes, each
+    # saving its own signatures into the same indexes.
+    jobs = {which: _run(env, tmp_path / f"compiled_{which}.npy", which)
+            for which in ("double", "single")}
+    for job in jobs.values():
+        _finish(job)
+    compiled = np.vstack([np.load(tmp_path / "compiled_double.npy"),
+                          np.load(tmp_path / "compiled_single.npy")])
+    written = _cache_files(cache)
+    assert written, "the first processes wrote no cache"
+
+    begun = time.perf_counter()
+    _finish(_run(env, tmp_path / "loaded.npy", "all"))
+    loaded_s = time.perf_counter() - begun
+    assert _cache_files(cache) == written, "a later process compiled instead of loading"
+    assert np.array_equal(np.load(tmp_path / "loaded.npy"), compiled)
+
+    double_lock, single_lock = _finish(_run(env, tmp_path / "x", "locks")).split()
+    assert double_lock != single_lock
+
+    # Other processes hold the compile locks of both precisions' types. One of the two index
+    # entries is older than the index (the other precision's save rewrote it), so a process
+    # that needs both goes through that one's lock: it must not start its kernels until the
+    # locks are released (with the cache warm, unblocked, it is done in a few seconds).
+    out = tmp_path / "waited.npy"
+    with open(double_lock, "a") as held_double, open(single_lock, "a") as held_single:
+        fcntl.flock(held_double, fcntl.LOCK_EX)
+        fcntl.flock(held_single, fcntl.LOCK_EX)
+        job = _run(env, out, "all")
+        time.sleep(max(12.0, 3 * loaded_s))
+        assert job.poll() is None, "the kernels ran while the compile locks were held"
+        assert not out.exists()
+    _finish(job)
+    assert np.array_equal(np.load(out), compiled)
+    assert _cache_files(cache) == written
+
+    # With the save lock and the double-precision types' lock held, a process that needs
+    # only the single-precision loop runs: it waits for neither, whether its entry is
+    # complete (no lock) or not (its own types' lock; a load saves nothing).
+    out = tmp_path / "bypassed.npy"
+    with open(_lock_path(env), "a") as saving, open(double_lock, "a") as held:
+        fcntl.flock(saving, fcntl.LOCK_EX)
+        fcntl.flock(held, fcntl.LOCK_EX)
+        _finish(_run(env, out, "single"), timeout=120)
+    assert np.array_equal(np.load(out), compiled[-10:])
+    assert _cache_files(cache) == written
+
+
 def _lock_path(env) -> str:
+    """The save lock of the kernel's cache directory under ``env``'s NUMBA_CACHE_DIR."""
     return subprocess.run(
         [sys.executable, "-c", "from cmdea import integration, jitcache; "
          "print(jitcache.lock_path(integration.zhai_run))"],
         env=env, check=True, capture_output=True, text=True).stdout.strip()
 
 
-def test_a_cached_kernel_gives_the_bits_of_a_fresh_compile(tmp_path):
-    cache = tmp_path / "numba_cache"
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "OPENBLAS_NUM_THREADS": "1"}
-    outputs, loaded_s = [], 0.0
-    for run in ("compiled", "loaded", "waited"):
-        out = tmp_path / f"{run}.npy"
-        command = [sys.executable, "-c", _PASS, str(out), "all"]
-        if run == "waited":
-            # Another process holds the compile lock: this one must not start its kernels
-            # (with the cache warm, unblocked, it would be done in a few seconds) until the
-            # lock is released.
-            lock = _lock_path(env)
-            with open(lock, "a") as held:
-                fcntl.flock(held, fcntl.LOCK_EX)
-                job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE,
-                                       stderr=subprocess.PIPE)
-                time.sleep(max(12.0, 3 * loaded_s))
-                assert job.poll() is None, "the kernels ran while the compile lock was held"
-                assert not out.exists()
-            _, err = job.communicate(timeout=120)
-            assert job.returncode == 0, err.decode()
-        else:
-            begun = time.perf_counter()
-            subprocess.run(command, env=env, check=True, capture_output=True)
-            loaded_s = time.perf_counter() - begun
-        outputs.append(np.load(out))
-        if run == "compiled":
-            written = _cache_files(cache)
-            assert written, "the first process wrote no cache"
-    assert _cache_files(cache) == written, "a later process compiled instead of loading"
-    assert np.array_equal(outputs[0], outputs[1])
-    assert np.array_equal(outputs[0], outputs[2])
+_PRODUCT = """
+import numpy as np
+from cmdea import tiled
+a, x, c = np.ones((3, 4)), np.ones((4, 9)), np.zeros((3, 9))
+tiled.matmul_rows(a, x, c)
+assert np.all(c == 4.0)
+print(sum(tiled.matmul_rows.stats.cache_hits.values()))
+"""
 
-    # The double-precision entry of the time-step loop was saved before the single one
-    # rewrote the index, so it went through the lock above; the single-precision loop (saved
-    # last) and the force evaluation (one entry) are in the cache completely: a process that
-    # needs only those runs while the lock is held.
-    out = tmp_path / "bypassed.npy"
-    with open(_lock_path(env), "a") as held:
+
+def test_a_save_waits_for_the_save_lock(tmp_path):
+    """A process that compiled a cmdea function does not write numba's cache while another
+    holds the cache directory's save lock; it writes it when the lock is released."""
+    cache = tmp_path / "cache"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "OPENBLAS_NUM_THREADS": "1"}
+    lock = _lock_path(env)  # tiled.py caches in the same directory as integration.py
+    begun = time.perf_counter()
+    subprocess.run([sys.executable, "-c", _PRODUCT], env=env, check=True, capture_output=True)
+    compile_s = time.perf_counter() - begun
+    assert _cache_files(cache)
+    shutil.rmtree(cache)
+    os.makedirs(os.path.dirname(lock))
+    with open(lock, "a") as held:
         fcntl.flock(held, fcntl.LOCK_EX)
-        job = subprocess.run([sys.executable, "-c", _PASS, str(out), "single"], env=env,
-                             capture_output=True, timeout=120)
-        assert job.returncode == 0, job.stderr.decode()
-    assert np.array_equal(np.load(out), outputs[0][-10:])
-    assert _cache_files(cache) == written
+        job = subprocess.Popen([sys.executable, "-c", _PRODUCT], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        time.sleep(max(10.0, 3 * compile_s))
+        assert job.poll() is None, "the process finished while the save lock was held"
+        assert not _cache_files(cache), "the cache was written while the save lock was held"
+    out, err = job.communicate(timeout=120)
+    assert job.returncode == 0, err.decode()
+    assert _cache_files(cache)
 
 
 def test_a_plain_function_is_called_without_a_lock():
@@ -114,7 +179,7 @@ def test_a_plain_function_is_called_without_a_lock():
     from cmdea import jitcache
 
     assert jitcache.call(lambda a, b: a + b, 1, 2) == 3
-    assert jitcache._depth == 0
+    assert not jitcache._open_locks
 
 
 _PRODUCT = """

@@ -318,6 +318,39 @@ def cmd_effect_index(args) -> None:
     )
 
 
+# The track of a compile: short, since the compiled code does not depend on its length.
+_COMPILE_TRACK = {"geometry": {"slabs": 6, "known_slabs_before": 4, "known_slabs_after": 1}}
+
+
+def cmd_compile(args) -> None:
+    """The time-step loop in one precision compiled into numba's cache, or loaded from it:
+    a study's first job of each precision, so that the two compile side by side instead of
+    every first job waiting for its precision's compile (cmdea.jitcache)."""
+    import json
+    import time
+
+    from cmdea import integration
+    from cmdea.config import load_config
+    from cmdea.hdf5io import atomic_path
+
+    _check_out(args.output)
+    config = load_config(args.config, overrides=_COMPILE_TRACK)
+    x, z = _profile(config, "china", 0)
+    model = _build_model(config, 300.0, x, z)
+    damage = np.zeros((2, model.geometry.n_units))
+    wall, cpu = time.perf_counter(), time.process_time()
+    model.simulate(damage, model.static_state(damage), n_samples=2, precision=args.precision)
+    record = {
+        "precision": args.precision,
+        "compiled": sum(integration.zhai_run.stats.cache_misses.values()) > 0,
+        "wall_s": round(time.perf_counter() - wall, 2),
+        "cpu_s": round(time.process_time() - cpu, 2),
+        "cache": integration.zhai_run.stats.cache_path,
+    }
+    with atomic_path(args.output) as tmp:
+        tmp.write_text(json.dumps(record, indent=1) + "\n")
+
+
 def _read_start(path: str) -> np.ndarray:
     from cmdea.hdf5io import InputFileError, read_estimate
 
@@ -625,6 +658,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_estimate)
+
+    p = sub.add_parser("compile", help="compile the time-step loop into numba's cache (or "
+                       "load it) in one precision; a JSON record of what was done")
+    p.add_argument("--config", help="model YAML overriding config/model.yaml")
+    p.add_argument("--precision", choices=("double", "single"), required=True,
+                   help="of the sine products: double (records, fits), single (the GA methods)")
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_compile)
 
     p = sub.add_parser("bench", help="speed and memory figures as JSON")
     p.add_argument("--quick", action="store_true", help="short track, for a smoke run")

@@ -2,22 +2,31 @@
 
 numba saves a kernel's compiled code without a lock (numba 0.68,
 ``IndexDataCacheFile.save``: load the index, pick the first free data file, write the index,
-then the data). Two processes that finish compiling *different* signatures of one kernel at
-the same moment (the double- and single-precision time-step loops, a study's first jobs on a
-cold cache) can leave the index pointing one signature at the other's machine code, and numba
+then the data). Two processes that save *different* signatures of one function at the same
+moment (the double- and single-precision time-step loops, a study's first jobs on a cold
+cache) can leave the index pointing one signature at the other's machine code, and numba
 does not check the signature of what it loads: every later process would run the wrong code
-on its arguments. So the first call of a kernel with new argument types in a process, the one
-that compiles it or loads it, runs under an exclusive lock on a file beside the cache: a
-second process waits, then loads what the first saved instead of compiling it again. Later
-calls with the same types take no lock.
+on its arguments. Two locks, files beside the cache, keep that from happening without
+making one compile wait for another:
 
-A first call whose code numba's cache already holds completely needs no lock either: it only
-loads. That is an index entry for these types (numba's own key: the signature, the CPU and the
+- Every save of a cmdea function's code (numba's ``Cache.save_overload``, patched by
+  :func:`key_on_kernel_sources`) holds the cache directory's save lock (:data:`LOCK_NAME`)
+  for the few milliseconds of the write: saves of different signatures never overlap.
+- The first call of a kernel with new argument types in a process, the one that compiles it
+  or loads it, holds the lock of that kernel *and those types* (:func:`compile_lock_path`): a
+  second process with the same types waits, then loads what the first saved instead of
+  compiling it again, while one with other types compiles at the same time on another core
+  (a study's GA kernel in single precision beside its records' kernel in double). Later calls
+  with the same types take no lock.
+
+A first call whose code numba's cache already holds completely needs no lock: it only loads.
+That is an index entry for these types (numba's own key: the signature, the CPU and the
 function's bytecode) whose data file was written no earlier than the index last was (numba
 writes a new entry's index before its data, and another process's later entry rewrites the
-index). Such a call does not wait for another process's compile of *other* types (a study's
-double-precision records while the single-precision GA kernel compiles). Anything else, or any
-doubt (numba's internals read differently), goes through the lock.
+index). Anything else, or any doubt (numba's internals read differently), goes through the
+types' lock. numba writes each file to a temporary name and renames it, so a load never reads
+half a file. A compile holds its types' lock and then, for each save, the save lock; the save
+lock is never held while waiting for another: no two processes can wait on each other.
 
 numba keys a cached function on the content of its own source file, but the kernel's machine
 code also holds what it calls in ``tiled.py`` and the constants it reads from ``vehicle.py``:
@@ -45,7 +54,8 @@ try:
 except ImportError:  # pragma: no cover - not POSIX: no lock, numba's own behaviour
     fcntl = None
 
-LOCK_NAME = "cmdea-compile.lock"
+LOCK_NAME = "cmdea-save.lock"  # the cache directory's: held while cmdea code is saved
+_COMPILE_LOCK = "cmdea-compile-{digest}.lock"  # one kernel with one set of argument types
 
 # The modules whose source the compiled kernel depends on: the time-step loop, the tiled
 # products it calls and the vehicle's constants it freezes.
@@ -56,7 +66,7 @@ _KERNEL_PATHS = frozenset(path for _, path in _KERNEL_FILES)
 
 _ready: set[tuple] = set()
 _held = threading.RLock()
-_depth = 0
+_open_locks: dict[str, list] = {}  # lock path -> [open file or None, depth] (re-entrant)
 _warned = False
 
 
@@ -72,7 +82,7 @@ def type_key(value: Any) -> Any:
 
 def call(kernel: Any, *args: Any) -> Any:
     """``kernel(*args)``; the first call with these argument types in this process under
-    the compile lock (see the module's docstring)."""
+    the lock of the kernel and those types (see the module's docstring)."""
     key = (kernel, type_key(args))
     if key in _ready:
         return kernel(*args)
@@ -81,7 +91,7 @@ def call(kernel: Any, *args: Any) -> Any:
     if cached(kernel, args):
         result = kernel(*args)
     else:
-        with compile_lock(kernel):
+        with locked(compile_lock_path(kernel, args)):
             result = kernel(*args)
     _ready.add(key)
     return result
@@ -106,27 +116,38 @@ def cached(kernel: Any, args: tuple) -> bool:
 
 
 def lock_path(kernel: Any) -> str:
-    """The lock file: in the directory numba caches ``kernel`` in."""
+    """The save lock: in the directory numba caches ``kernel`` in."""
     return os.path.join(kernel.stats.cache_path, LOCK_NAME)
 
 
+def compile_lock_path(kernel: Any, args: tuple) -> str:
+    """The lock of ``kernel`` with the types numba gives ``args``, beside its cache."""
+    signature = tuple(kernel.typeof_pyval(a) for a in args)
+    name = f"{kernel.py_func.__module__}.{kernel.py_func.__qualname__}{signature}"
+    digest = hashlib.sha256(name.encode()).hexdigest()[:16]
+    return os.path.join(kernel.stats.cache_path, _COMPILE_LOCK.format(digest=digest))
+
+
 @contextmanager
-def compile_lock(kernel: Any) -> Iterator[None]:
-    """Hold the exclusive lock of ``kernel``'s cache directory (re-entrant in a process).
+def locked(path: str) -> Iterator[None]:
+    """Hold the exclusive lock on the file ``path`` (re-entrant in a process: a nested hold
+    must not flock again, since a second open file would wait on the first).
 
     Where no lock can be taken (a read-only cache, a file system without locks) the call
     goes on without one, after a warning on stderr: numba's own behaviour."""
-    global _depth
     with _held:
-        # A nested call must not flock again: a second open file would wait on this one.
-        handle = _acquire(lock_path(kernel)) if _depth == 0 else None
-        _depth += 1
+        entry = _open_locks.get(path)
+        if entry is None:
+            entry = _open_locks[path] = [_acquire(path), 0]
+        entry[1] += 1
         try:
             yield
         finally:
-            _depth -= 1
-            if handle is not None:
-                handle.close()  # closing the file releases its lock
+            entry[1] -= 1
+            if entry[1] == 0:
+                del _open_locks[path]
+                if entry[0] is not None:
+                    entry[0].close()  # closing the file releases its lock
 
 
 def _acquire(path: str):
@@ -179,11 +200,41 @@ class _KernelSourcesStamp:
         return stamp
 
 
+def _is_cmdea_code(cache: Any) -> bool:
+    """Whether a numba cache holds a function of this package (any doubt: yes)."""
+    try:
+        path = os.path.abspath(cache._py_func.__code__.co_filename)
+    except Exception:  # noqa: BLE001 - any doubt: the lock
+        return True
+    return path.startswith(_PACKAGE + os.sep)
+
+
+def lock_saves() -> None:
+    """Make every save of a cmdea function's code to numba's cache hold the cache
+    directory's save lock (idempotent; see the module's docstring). Where numba's cache is
+    not as read here (numba 0.68), nothing changes."""
+    original = getattr(caching.Cache, "save_overload", None)
+    if original is None or getattr(original, "_cmdea_locked", False):
+        return
+
+    @functools.wraps(original)
+    def save_overload(self, sig, data):
+        if not _is_cmdea_code(self):
+            return original(self, sig, data)
+        with locked(os.path.join(self._cache_path, LOCK_NAME)):
+            return original(self, sig, data)
+
+    save_overload._cmdea_locked = True
+    caching.Cache.save_overload = save_overload
+
+
 def key_on_kernel_sources() -> None:
     """Make numba's file-backed cache locators stamp the kernel's modules with
-    :func:`kernel_sources_stamp` (idempotent; before the modules' functions are decorated,
-    since numba picks a function's locator then). Other files keep numba's own stamp. Where
-    numba's cache internals are not as read here (numba 0.68), nothing changes."""
+    :func:`kernel_sources_stamp`, and lock its saves (:func:`lock_saves`); idempotent, before
+    the modules' functions are decorated, since numba picks a function's locator then. Other
+    files keep numba's own stamp. Where numba's cache internals are not as read here (numba
+    0.68), nothing changes."""
+    lock_saves()
     impl = getattr(caching, "CacheImpl", None)
     classes = getattr(impl, "_locator_classes", None)
     if not isinstance(classes, list):  # pragma: no cover - another numba

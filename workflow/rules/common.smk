@@ -78,6 +78,7 @@ def script_inputs(name: str) -> dict:
 # the regular GA 94 s; a pass 5 s), since a queue kills a job at its limit. See the README,
 # "Resources".
 RESOURCES = {
+    "compile_kernel": {"mem_mb": 1000, "runtime": 10},
     "irregularity": {"mem_mb": 600, "runtime": 5},
     "simulate": {"mem_mb": 1000, "runtime": 5},
     "noise": {"mem_mb": 600, "runtime": 5},
@@ -267,6 +268,7 @@ def scenario_targets(name: str) -> list[str]:
 
 def all_targets() -> list[str]:
     out = [f"{RESULTS}/summary/metrics.csv", f"{RESULTS}/summary/metrics.md"]
+    out += [f"{RESULTS}/kernels/{precision}.json" for precision in ("double", "single")]
     for name in PAPER_FIGURES:
         out += figure_files(name)
     for name in SCENARIOS:

@@ -2,6 +2,32 @@
 # vehicle over the partly disengaged track per scenario, and the measurement noise.
 
 
+rule compile_kernel:
+    """The time-step loop compiled into numba's cache in one precision, before anything needs
+    it: the double-precision loop (records, fits) and the single-precision one (the GA
+    methods) compile side by side on a cold cache, first (priority), instead of the first
+    jobs of each waiting in turn for its compile; with a warm cache it only loads."""
+    input:
+        model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
+    output:
+        f"{RESULTS}/kernels/{{precision}}.json",
+    log:
+        f"{RESULTS}/logs/kernels/{{precision}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/kernels/{{precision}}.tsv"
+    wildcard_constraints:
+        precision="double|single",
+    priority: 100
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["compile_kernel"]["mem_mb"],
+        runtime=RESOURCES["compile_kernel"]["runtime"],
+    shell:
+        "cmdea compile --config {input.model} --precision {wildcards.precision}"
+        " -o {output} > {log} 2>&1"
+
+
 rule irregularity:
     """A random vertical rail profile of one spectrum (paper Sec. 2.4), shared by every
     scenario with that spectrum."""
