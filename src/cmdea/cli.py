@@ -332,6 +332,7 @@ def cmd_compile(args) -> None:
     from cmdea import integration
     from cmdea.config import load_config
     from cmdea.hdf5io import atomic_path
+    from cmdea.model import SimulationState
 
     _check_out(args.output)
     config = load_config(args.config, overrides=_COMPILE_TRACK)
@@ -339,7 +340,12 @@ def cmd_compile(args) -> None:
     model = _build_model(config, 300.0, x, z)
     damage = np.zeros((2, model.geometry.n_units))
     wall, cpu = time.perf_counter(), time.process_time()
-    model.simulate(damage, model.static_state(damage), n_samples=2, precision=args.precision)
+    if args.precision == "double":  # the static state's force evaluation is a kernel too
+        state = model.static_state(damage)
+    else:  # the loop's types alone: the double-precision job compiles the force evaluation
+        zeros = [np.zeros((2, model.n_dof)) for _ in range(4)]
+        state = SimulationState(*zeros, 0, True, np.zeros((2, 4)))
+    model.simulate(damage, state, n_samples=2, precision=args.precision)
     record = {
         "precision": args.precision,
         "compiled": sum(integration.zhai_run.stats.cache_misses.values()) > 0,
