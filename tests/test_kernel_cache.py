@@ -182,23 +182,11 @@ def test_a_plain_function_is_called_without_a_lock():
     assert not jitcache._open_locks
 
 
-_PRODUCT = """
-import numpy as np
-from cmdea import tiled
-a, x, c = np.ones((3, 4)), np.ones((4, 9)), np.zeros((3, 9))
-tiled.matmul_rows(a, x, c)
-assert np.all(c == 4.0)
-print(sum(tiled.matmul_rows.stats.cache_hits.values()))
-"""
-
-
 def test_an_edit_of_any_kernel_source_recompiles_the_cached_kernel(tmp_path):
     """numba keys a cached function on its own file only; the kernel's code also holds the
     tiled products and vehicle.py's constants. Here a cached function of tiled.py must be
     compiled afresh after an edit of vehicle.py (with numba's own key it was loaded: checked),
     and still be loaded after an edit of a module the kernel does not depend on."""
-    import shutil
-
     import cmdea
 
     package = tmp_path / "src" / "cmdea"

@@ -117,7 +117,11 @@ def cached(kernel: Any, args: tuple) -> bool:
 
 def lock_path(kernel: Any) -> str:
     """The save lock: in the directory numba caches ``kernel`` in."""
-    return os.path.join(kernel.stats.cache_path, LOCK_NAME)
+    return _save_lock_path(kernel.stats.cache_path)
+
+
+def _save_lock_path(cache_path: str) -> str:
+    return os.path.join(cache_path, LOCK_NAME)
 
 
 def compile_lock_path(kernel: Any, args: tuple) -> str:
@@ -221,7 +225,7 @@ def lock_saves() -> None:
     def save_overload(self, sig, data):
         if not _is_cmdea_code(self):
             return original(self, sig, data)
-        with locked(os.path.join(self._cache_path, LOCK_NAME)):
+        with locked(_save_lock_path(self._cache_path)):
             return original(self, sig, data)
 
     save_overload._cmdea_locked = True
