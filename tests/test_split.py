@@ -224,8 +224,7 @@ def test_a_member_of_a_batch_gets_the_bits_it_gets_in_any_other_batch(rough_mode
     four blocks, through the tiled product of cmdea.tiled) sum every term in order with one
     fused multiply-add, so a member's bits do not depend on the batch it is simulated in:
     batches of two to thirteen give each member what a batch of two made of it and another
-    gives it, in double and in single precision; in single precision also what it gets alone
-    (in double a member alone keeps BLAS's gemv, whose sum runs in another order).
+    gives it, and what it gets alone, in double and in single precision.
     Self-consistency; checked on the products rather than on whole passes, which would compile
     the time-step loop once more."""
     rng = np.random.default_rng(11)
@@ -254,9 +253,8 @@ def test_a_member_of_a_batch_gets_the_bits_it_gets_in_any_other_batch(rough_mode
         exact = shapes @ modal[:, :1]  # the products are the shapes', to float32's rounding
         alone = products([0])
         assert np.abs(alone[0] - exact).max() <= 1e-5 * np.abs(exact).max()
-        if precision == "single":
-            assert np.array_equal(alone[0][:, 0], pairs[0][0][:, 0])
-            assert np.array_equal(alone[1][:, 0], pairs[0][1][:, 0])
+        assert np.array_equal(alone[0][:, 0], pairs[0][0][:, 0])
+        assert np.array_equal(alone[1][:, 0], pairs[0][1][:, 0])
 
 
 @njit

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, types
 from numba.core.errors import TypingError
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 from numba.np import linalg as _numba_linalg
 
 from cmdea import jitcache, tiled
@@ -64,7 +64,7 @@ class SineSplit(NamedTuple):
     odd: np.ndarray  # (N/2, odd base modes) shapes of modes 1, 3, ... on the first half
     even: np.ndarray  # (N/2, even base modes) modes 2, 4, ...
     odd_t: np.ndarray  # their transposes; all four C-contiguous (the tiled product of a
-    even_t: np.ndarray  # block reads its transpose: _split_product)
+    even_t: np.ndarray  # block reads its transpose: tiled.matmul(odd_t, x, c) is odd @ x)
 
 
 class SlabBlocks(NamedTuple):
@@ -416,32 +416,6 @@ def _matmul(a, b, out):  # pragma: no cover - compiled
         _blas_dot(a, b, out)
 
 
-def _split_product(block, block_t, b, out):  # pragma: no cover - typed by the overload
-    """out = block @ b for a split's block, given with its transpose ``block_t``."""
-
-
-@overload(_split_product, jit_options=dict(fastmath=True, nogil=True, _nrt=False))
-def _split_product_typed(block, block_t, b, out):
-    """The register-tiled product (:func:`cmdea.tiled.matmul`, which reads the block's
-    transpose), every term in order with one fused multiply-add: in single precision for
-    every batch, the same bits for a member whatever its batch; in double for a batch (on
-    OpenBLAS's Haswell kernels the very bits of its dgemm), while a single member keeps BLAS's
-    gemv, whose bits the records and the fits have always had."""
-    if block.dtype == types.float32:
-        def single_precision(block, block_t, b, out):
-            tiled.matmul(block_t, b, out)
-
-        return single_precision
-
-    def double_precision(block, block_t, b, out):
-        if b.shape[1] == 1:
-            _matmul(block, b, out)
-        else:
-            tiled.matmul(block_t, b, out)
-
-    return double_precision
-
-
 @njit(**KERNEL)
 def _fold(split, modal, base):  # pragma: no cover - compiled
     """The base-mode amplitudes of ``modal``: the modes up to the point count are their own
@@ -479,8 +453,12 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     n_odd = split.odd.shape[1]
     base = sw.modes
     _fold(split, modal, base)
-    _split_product(split.odd, split.odd_t, base[:n_odd], sw.half_sum)
-    _split_product(split.even, split.even_t, base[n_odd:], sw.half_diff)
+    # The sine products, here and in _to_modes and _split_block_coupling: the register-tiled
+    # product in both precisions and for every batch, a member alone included, so a member's
+    # products have the same bits whatever its batch and whatever the BLAS (a member alone in
+    # double took BLAS's gemv before, which sums in another order: 1.10-1.14x a pass's time).
+    tiled.matmul(split.odd_t, base[:n_odd], sw.half_sum)
+    tiled.matmul(split.even_t, base[n_odd:], sw.half_diff)
     n = points.shape[0]
     for i in range(n // 2):
         for b in range(n_batch):
@@ -506,8 +484,8 @@ def _to_modes(shapes_t, split, points, modal, sw):  # pragma: no cover - compile
             sw.half_diff[i, b] = p - q
     n_odd = split.odd.shape[1]
     base = sw.modes
-    _split_product(split.odd_t, split.odd, sw.half_sum, base[:n_odd])
-    _split_product(split.even_t, split.even, sw.half_diff, base[n_odd:])
+    tiled.matmul(split.odd, sw.half_sum, base[:n_odd])
+    tiled.matmul(split.even, sw.half_diff, base[n_odd:])
     for k in range(modal.shape[0]):
         r = split.fold_row[k]
         sg = split.fold_sign[k]
@@ -992,13 +970,13 @@ def _split_block_coupling(modal, split, sw, blocks, scratch, slab_modal, keep, s
     half_sum = sw.half_sum
     half_diff = sw.half_diff
     _fold(split, modal, base)
-    _split_product(split.odd, split.odd_t, base[:n_odd], half_sum)
-    _split_product(split.even, split.even_t, base[n_odd:], half_diff)
+    tiled.matmul(split.odd_t, base[:n_odd], half_sum)
+    tiled.matmul(split.even_t, base[n_odd:], half_diff)
     tiled.matmul_rows(blocks.shapes, slab_modal, scratch)  # the slabs' k w + c v there
     _pairs(half_sum, half_diff, scratch, keep, sign, kept, blocks.shapes.shape[0])
     _blocks_to_slabs(blocks, scratch, slab_modal, sign, a_slab)
-    _split_product(split.odd_t, split.odd, half_sum, base[:n_odd])
-    _split_product(split.even_t, split.even, half_diff, base[n_odd:])
+    tiled.matmul(split.odd, half_sum, base[:n_odd])
+    tiled.matmul(split.even, half_diff, base[n_odd:])
     for k in range(a_other.shape[0]):
         r = split.fold_row[k]
         if r < 0:
