@@ -454,9 +454,8 @@ def _to_points(shapes, split, modal, points, sw):  # pragma: no cover - compiled
     base = sw.modes
     _fold(split, modal, base)
     # The sine products, here and in _to_modes and _split_block_coupling: the register-tiled
-    # product in both precisions and for every batch, a member alone included, so a member's
-    # products have the same bits whatever its batch and whatever the BLAS (a member alone in
-    # double took BLAS's gemv before, which sums in another order: 1.10-1.14x a pass's time).
+    # product in both precisions and for every batch, a member alone included, so that a
+    # member's products have the same bits whatever its batch and whatever the BLAS.
     tiled.matmul(split.odd_t, base[:n_odd], sw.half_sum)
     tiled.matmul(split.even_t, base[n_odd:], sw.half_diff)
     n = points.shape[0]
