@@ -33,10 +33,10 @@ _NO_FORCES = "        accelerations(X, V, A, contact, step, keep, data, members,
 # lines. (Leaving out the slab-side products instead left a model that runs slower than the
 # whole kernel: a wrong model's numbers, not a cost; that variant is not listed.)
 _SINE_PRODUCTS = [
-    "    _split_product(split.odd, split.odd_t, base[:n_odd], half_sum)\n",
-    "    _split_product(split.even, split.even_t, base[n_odd:], half_diff)\n",
-    "    _split_product(split.odd_t, split.odd, half_sum, base[:n_odd])\n",
-    "    _split_product(split.even_t, split.even, half_diff, base[n_odd:])\n",
+    "    tiled.matmul(split.odd_t, base[:n_odd], half_sum)\n",
+    "    tiled.matmul(split.even_t, base[n_odd:], half_diff)\n",
+    "    tiled.matmul(split.odd, half_sum, base[:n_odd])\n",
+    "    tiled.matmul(split.even, half_diff, base[n_odd:])\n",
 ]
 
 # (name, [(a line of integration.py, what replaces it)]); the difference of two rows is a part

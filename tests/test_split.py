@@ -195,7 +195,7 @@ def test_single_precision_sine_products_stay_within_their_rounding(rough_model):
     assert data.rail_split.odd.dtype == np.float32 and data.support_split.even_t.dtype == np.float32
     assert rough_model._data.rail_split.odd.dtype == np.float64
     # The single blocks are the double ones rounded, all four row-major as the double ones
-    # (the tiled products read a block's transpose: integration._split_product).
+    # (the tiled products read a block's transpose: integration._to_points).
     for name in ("odd", "even", "odd_t", "even_t"):
         for split in ("rail_split", "support_split"):
             block = getattr(getattr(data, split), name)
@@ -292,7 +292,7 @@ def test_every_kernel_is_compiled_without_reference_counting():
     reference counting (the atomic counts cost a quarter of a one-member pass;
     integration.KERNEL)."""
     kernels = [f for f in vars(integration).values() if hasattr(f, "targetoptions")]
-    assert len(kernels) >= 16  # and _split_product, an overload with _nrt=False in its options
+    assert len(kernels) >= 16
     tiles = list(tiled._TILES.values())
     kernels += [f for f in vars(tiled).values() if hasattr(f, "targetoptions")] + tiles
     assert len(tiles) == 13 and len(kernels) >= 16 + 13 + 3
