@@ -339,3 +339,35 @@ def test_the_secant_update_repairs_a_kept_jacobian_that_misses_part_of_the_true_
         np.testing.assert_allclose(end.x, problem.solution, rtol=0, atol=1e-8)
         trials[secant] = problem.residuals
     assert trials[True] < trials[False], trials  # measured: 14 against 21 evaluations
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_damped_step_solves_its_bounded_problem(seed):
+    """The bounded Levenberg-Marquardt step (solved on the Jacobian's triangular factor)
+    meets the optimality conditions of min |J d + r|^2 + lam |D d|^2 over the box
+    (Karush-Kuhn-Tucker: zero gradient in the interior, pointing out of the box at an active
+    bound), on tall random problems with bounds that bind; inactive parameters stay."""
+    from cmdea.estimation.refined import damped_step
+
+    rng = np.random.default_rng(seed)
+    m, n = 400, 12
+    jac = rng.standard_normal((m, n)) * rng.uniform(0.1, 10.0, n)
+    r = jac @ rng.uniform(-2.0, 2.0, n) + 0.1 * rng.standard_normal(m)  # minima off the box
+    x = rng.uniform(0.0, 1.0, n)
+    active = np.ones(n, dtype=bool)
+    active[[2, 7]] = False
+    lam = 0.01
+    dx = damped_step(jac, r, x, active, lam)
+    assert np.all(dx[~active] == 0.0)
+    g = jac[:, active]
+    scale2 = np.sum(g**2, axis=0)
+    d = dx[active]
+    gradient = g.T @ (g @ d + r) + lam * scale2 * d
+    lower, upper = -x[active], 1.0 - x[active]
+    assert np.all(d >= lower - 1e-12) and np.all(d <= upper + 1e-12)
+    at_lower, at_upper = np.isclose(d, lower, atol=1e-9), np.isclose(d, upper, atol=1e-9)
+    assert (at_lower | at_upper).any()  # the bounds bind: the test is not of a free problem
+    tol = 1e-6 * np.abs(g.T @ r).max()
+    inside = ~(at_lower | at_upper)
+    assert np.all(np.abs(gradient[inside]) <= tol)
+    assert np.all(gradient[at_lower] >= -tol) and np.all(gradient[at_upper] <= tol)

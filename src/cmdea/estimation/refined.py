@@ -93,11 +93,16 @@ def damped_step(
     lo: np.ndarray | float = 0.0, hi: np.ndarray | float = 1.0,
 ) -> np.ndarray:
     """The bounded Levenberg-Marquardt step of the active parameters (Marquardt's column
-    scaling), within ``lo <= x + step <= hi`` (default: degrees in [0, 1])."""
+    scaling), within ``lo <= x + step <= hi`` (default: degrees in [0, 1]).
+
+    The bounded solver iterates on the triangular factor of the Jacobian, not on the
+    Jacobian: with g = Q R, |g d + r|^2 = |R d + Q^T r|^2 + |r|^2 - |Q^T r|^2, the same
+    problem in d, at a cost per iteration of (parameters) rows instead of (samples)."""
     g = jac[:, active]
     scale = np.sqrt(np.maximum(np.sum(g**2, axis=0), _TINY))
-    a = np.vstack([g, np.sqrt(lam) * np.diag(scale)])
-    b = np.concatenate([-r, np.zeros(g.shape[1])])
+    q, rr = np.linalg.qr(g)
+    a = np.vstack([rr, np.sqrt(lam) * np.diag(scale)])
+    b = np.concatenate([-(q.T @ r), np.zeros(g.shape[1])])
     lo, hi = np.broadcast_to(lo, x.shape), np.broadcast_to(hi, x.shape)
     dx = np.zeros(x.size)
     dx[active] = lsq_linear(a, b, bounds=(lo[active] - x[active], hi[active] - x[active]),
