@@ -254,7 +254,8 @@ class _QuadraticProblem:
     def _model(self, x):
         return self.a @ x + self.c * np.concatenate([x**2, x**2])
 
-    def evaluate(self, x, with_jacobian=True):
+    def evaluate(self, x, with_jacobian=True, free=None, kept=None):
+        # ``free`` and ``kept`` choose how a pass problem forms its Jacobian; here it is exact.
         self.residuals += 1
         r = self._model(x) - self.b
         if not with_jacobian:
@@ -315,7 +316,7 @@ class _BiasedJacobian(_QuadraticProblem):
         super().__init__(options, curvature=0.0)
         self.missing = 0.15 * np.random.default_rng(11).standard_normal(self.a.shape)
 
-    def evaluate(self, x, with_jacobian=True):
+    def evaluate(self, x, with_jacobian=True, free=None, kept=None):
         r, jac = super().evaluate(x, with_jacobian)
         return r, None if jac is None else jac - self.missing
 
@@ -371,3 +372,35 @@ def test_the_damped_step_solves_its_bounded_problem(seed):
     inside = ~(at_lower | at_upper)
     assert np.all(np.abs(gradient[inside]) <= tol)
     assert np.all(gradient[at_lower] >= -tol) and np.all(gradient[at_upper] <= tol)
+
+
+def test_the_free_units_jacobian_is_the_derivative_over_the_whole_pass(
+    rough_model, options, damaged_case
+):
+    """The Jacobian of a few free units (a member each, columns over the whole pass) passes
+    the Taylor test: r(x + e d) - r(x) - e J d falls as e^2 when e is halved, d moving the
+    free units only (measured: ratios 4.04, 4.04, the remainder 0.2 % of e J d at e = 0.01).
+    Measured to fail: two units' columns swapped, or one column's sign flipped (ratios 2.0),
+    and the coloured Jacobian of the same point (ratios 2.0, the remainder 15 % of e J d: what
+    its bands cut off on this short track). The held units' columns are the kept ones."""
+    from cmdea.estimation import refined
+
+    _, measured = damaged_case
+    problem = refined.PassFit.of(Estimator(rough_model, measured, options=options))
+    x = np.zeros(10)
+    x[[3, 4, 8]] = [0.3, 0.4, 0.6]
+    free = np.zeros(10, dtype=bool)
+    free[[2, 3, 4, 8]] = True
+    kept = np.random.default_rng(5).standard_normal((problem.target.size, 10))
+    r, jac = problem.evaluate(x, free=free, kept=kept)
+    np.testing.assert_array_equal(jac[:, ~free], kept[:, ~free])
+    d = np.zeros(10)
+    d[free] = [0.5, -1.0, 0.8, 0.6]
+    remainders = []
+    for e in (0.04, 0.02, 0.01):
+        r_e, _ = problem.evaluate(x + e * d, with_jacobian=False)
+        remainders.append(np.linalg.norm(r_e - r - e * jac @ d))
+    ratios = np.array(remainders[:-1]) / np.array(remainders[1:])
+    assert np.all((ratios > 3.0) & (ratios < 5.0)), (remainders, ratios)
+    first_order = np.linalg.norm(0.01 * jac @ d)
+    assert remainders[-1] < 0.05 * first_order, (remainders, first_order)

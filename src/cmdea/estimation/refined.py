@@ -9,7 +9,9 @@ column. Each step solves the bounded linearised problem exactly (scipy.optimize.
 
 The prior for healthy mortar then holds at 0 every unit whose degree is not significant, by
 stepwise Wald and score tests at the ``healthy_prior_chi2`` bound, and the fit is repeated
-until the set of held units no longer changes. The constants of the damping and of the tests
+until the set of held units no longer changes. Each refit starts from a fresh Jacobian; with
+no more free units than colours, each free unit gets a member of its own and a column over
+the whole pass (the colouring cuts a column at the edge of its unit's band). The constants of the damping and of the tests
 are settings (:class:`EstimationOptions`), with their sources in config/model.yaml.
 """
 
@@ -61,16 +63,27 @@ class PassFit:
         return min(self.w.options.refine_colour_spacing, self.w.geometry.n_estimated)
 
     def evaluate(
-        self, x: np.ndarray, with_jacobian: bool = True
+        self, x: np.ndarray, with_jacobian: bool = True, free: np.ndarray | None = None,
+        kept: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Residuals at ``x`` and their forward-difference Jacobian, in one batched pass
-        (``with_jacobian`` False: the residuals alone, one pass, and None)."""
-        n, spacing = x.size, self.spacing
+        (``with_jacobian`` False: the residuals alone, one pass, and None).
+
+        The Jacobian is coloured (:meth:`_coloured`) unless no more units are ``free`` than
+        there are colours and a Jacobian is ``kept`` for the units held: then each free unit
+        has a member of its own and a column over the whole pass (:meth:`_free_columns`)."""
         if not with_jacobian:
             acc = self.w.simulate(x[None, :], self.state, self.n_sim)[:, self.c0 :]
             return acc[0] - self.target, None
         step = self.w.options.refine_jacobian_step
         h = np.where(x + step <= 1.0, step, -step)
+        if free is not None and kept is not None and np.count_nonzero(free) <= self.spacing:
+            return self._free_columns(x, h, np.flatnonzero(free), kept)
+        return self._coloured(x, h)
+
+    def _coloured(self, x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every unit's column from spacing + 1 members, each column cut to its unit's band."""
+        n, spacing = x.size, self.spacing
         batch = np.repeat(x[None, :], spacing + 1, axis=0)
         for c in range(spacing):
             units = np.arange(c, n, spacing)
@@ -85,6 +98,21 @@ class PassFit:
                 # after, which the colouring keeps apart from the other units of colour c.
                 band = (self.unit_of_sample >= i) & (self.unit_of_sample < i + spacing)
                 jac[band, i] = diff[band] / h[i]
+        return r, jac
+
+    def _free_columns(
+        self, x: np.ndarray, h: np.ndarray, units: np.ndarray, kept: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The columns of ``units``, a member each, over the whole pass: nothing of a unit's
+        effect is cut off beyond a band, which in the fit's weak directions a coloured column
+        misses (:func:`secant_update`). The other columns are those of ``kept``: only the
+        prior's score test reads them."""
+        batch = np.repeat(x[None, :], units.size + 1, axis=0)
+        batch[np.arange(1, units.size + 1), units] += h[units]
+        acc = self.w.simulate(batch, self.state, self.n_sim)[:, self.c0 :]
+        r = acc[0] - self.target
+        jac = kept.copy()
+        jac[:, units] = ((acc[1:] - acc[0]) / h[units, None]).T
         return r, jac
 
 
@@ -122,8 +150,11 @@ class FitPoint:
     fresh: bool
 
 
-def _fresh_point(problem: PassFit, x: np.ndarray) -> FitPoint:
-    r, jac = problem.evaluate(x)
+def _fresh_point(
+    problem: PassFit, x: np.ndarray, free: np.ndarray | None = None,
+    kept: np.ndarray | None = None,
+) -> FitPoint:
+    r, jac = problem.evaluate(x, free=free, kept=kept)
     return FitPoint(x, r, jac, float(r @ r), True)
 
 
@@ -176,7 +207,7 @@ def levenberg_marquardt(
     for it in range(opt.refine_iterations):
         dx = damped_step(p.jac, p.r, p.x, free, lam)
         if np.max(np.abs(dx)) < opt.refine_step_tol and not p.fresh:
-            p = _fresh_point(problem, p.x)
+            p = _fresh_point(problem, p.x, free, p.jac)
             dx = damped_step(p.jac, p.r, p.x, free, lam)
         if np.max(np.abs(dx)) < opt.refine_step_tol:
             break
@@ -190,13 +221,13 @@ def levenberg_marquardt(
                 jac = kept_jacobian(opt, p.jac, x_new - p.x, r_new - p.r)
                 p = FitPoint(x_new, r_new, jac, f_new, False)
             else:
-                p = _fresh_point(problem, x_new)
+                p = _fresh_point(problem, x_new, free, p.jac)
             lam = max(lam / opt.refine_damping_decrease, opt.refine_min_damping)
             rejected = 0
         elif not p.fresh:
             # The kept Jacobian may be what failed: evaluate it before raising the damping.
             gain = 1.0
-            p = _fresh_point(problem, p.x)
+            p = _fresh_point(problem, p.x, free, p.jac)
         else:
             gain = 1.0
             lam *= opt.refine_damping_increase
@@ -258,11 +289,10 @@ def refine(w: PassWindows, start: np.ndarray) -> tuple[np.ndarray, list[PhaseRec
         w.progress(
             f"refined: prior round {round_ + 1}: {np.count_nonzero(~free)} units held healthy"
         )
-        # Units only released: x is unchanged and so are r and the Jacobian. Units set to 0:
-        # the residuals there (one pass), the Jacobian kept as across a step.
-        if not np.array_equal(x, p.x):
-            r = problem.evaluate(x, with_jacobian=False)[0]
-            p = FitPoint(x, r, p.jac, float(r @ r), False)
+        # A fresh Jacobian for the new free set, whose columns (a few units: a member each,
+        # over the whole pass) let the refit converge in a few steps where the coloured
+        # ones, kept with their secant updates, crept on; the held units' columns are kept.
+        p = _fresh_point(problem, x, free, p.jac)
         p = levenberg_marquardt(problem, p, free, f"prior round {round_ + 1}")
     x, f = p.x, p.f
     record = PhaseRecord(tuple(range(1, n + 1)), np.asarray(problem.history), x.copy())
