@@ -11,8 +11,9 @@ The prior for healthy mortar then holds at 0 every unit whose degree is not sign
 stepwise Wald and score tests at the ``healthy_prior_chi2`` bound, and the fit is repeated
 until the set of held units no longer changes. Each refit starts from a fresh Jacobian; with
 no more free units than colours, each free unit gets a member of its own and a column over
-the whole pass (the colouring cuts a column at the edge of its unit's band). The constants of the damping and of the tests
-are settings (:class:`EstimationOptions`), with their sources in config/model.yaml.
+the whole pass (the colouring cuts a column at the edge of its unit's band). The constants of
+the damping and of the tests are settings (:class:`EstimationOptions`), with their sources in
+config/model.yaml.
 """
 
 from __future__ import annotations
@@ -73,13 +74,16 @@ class PassFit:
         there are colours and a Jacobian is ``kept`` for the units held: then each free unit
         has a member of its own and a column over the whole pass (:meth:`_free_columns`)."""
         if not with_jacobian:
-            acc = self.w.simulate(x[None, :], self.state, self.n_sim)[:, self.c0 :]
-            return acc[0] - self.target, None
+            return self._compared(x[None, :])[0] - self.target, None
         step = self.w.options.refine_jacobian_step
         h = np.where(x + step <= 1.0, step, -step)
         if free is not None and kept is not None and np.count_nonzero(free) <= self.spacing:
             return self._free_columns(x, h, np.flatnonzero(free), kept)
         return self._coloured(x, h)
+
+    def _compared(self, batch: np.ndarray) -> np.ndarray:
+        """The wheel acceleration of each damage vector of ``batch`` at the compared samples."""
+        return self.w.simulate(batch, self.state, self.n_sim)[:, self.c0 :]
 
     def _coloured(self, x: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every unit's column from spacing + 1 members, each column cut to its unit's band."""
@@ -88,7 +92,7 @@ class PassFit:
         for c in range(spacing):
             units = np.arange(c, n, spacing)
             batch[c + 1, units] += h[units]
-        acc = self.w.simulate(batch, self.state, self.n_sim)[:, self.c0 :]
+        acc = self._compared(batch)
         r = acc[0] - self.target
         jac = np.zeros((r.size, n))
         for c in range(spacing):
@@ -109,7 +113,7 @@ class PassFit:
         prior's score test reads them."""
         batch = np.repeat(x[None, :], units.size + 1, axis=0)
         batch[np.arange(1, units.size + 1), units] += h[units]
-        acc = self.w.simulate(batch, self.state, self.n_sim)[:, self.c0 :]
+        acc = self._compared(batch)
         r = acc[0] - self.target
         jac = kept.copy()
         jac[:, units] = ((acc[1:] - acc[0]) / h[units, None]).T
