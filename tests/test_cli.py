@@ -266,10 +266,47 @@ def test_bad_estimate_options(workdir, measured, capsys, tmp_path):
         (["--start", str(not_an_estimate)], "--start"),  # the improved method starts from none
         (["--method", "refined", "--start", str(not_an_estimate)], "/estimate/damage"),
         (["--method", "refined", "--start", str(tmp_path / "none.h5")], "--start"),
+        (["--save-start", str(tmp_path / "start.h5")], "--save-start"),  # improved: no start
+        (["--method", "robust", "--save-start", str(tmp_path / "start.h5")], "--save-start"),
+        (["--method", "refined", "--start", str(not_an_estimate), "--save-start",
+          str(tmp_path / "start.h5")], "--save-start"),
+        (["--method", "refined", "--save-start", str(out)], "--save-start"),
+        (["--method", "refined", "--save-start", str(tmp_path)], "--save-start"),
     ]
     for args, field in cases:
         _assert_refused(["estimate", str(measured), "--config", str(cfg), *args], field, out,
                         capsys)
+        assert not (tmp_path / "start.h5").exists()
+
+
+def _contents(path) -> dict:
+    """Every dataset and attribute of an estimate file but its wall time."""
+    out = {}
+    with h5py.File(path, "r") as fh:
+        fh.visititems(lambda name, obj: out.__setitem__(name, obj[()])
+                      if isinstance(obj, h5py.Dataset) else None)
+        out.update({f"@{k}": v for k, v in fh.attrs.items() if k != "wall_time_s"})
+    return out
+
+
+def test_save_start_writes_the_files_of_two_runs(workdir, measured, tmp_path):
+    """Self-consistency: `--method refined --save-start I.h5 -o R.h5` writes the improved file
+    of `--method improved` and the refined file of `--method refined --start` that file, bit
+    for bit (wall time apart)."""
+    d, cfg = workdir
+    one = {"improved": tmp_path / "i1.h5", "refined": tmp_path / "r1.h5"}
+    two = {"improved": tmp_path / "i2.h5", "refined": tmp_path / "r2.h5"}
+    assert _estimate(measured, cfg, one["refined"], "--method", "refined", "--seed", "2",
+                     "--save-start", str(one["improved"]), "--quiet") == 0
+    assert _estimate(measured, cfg, two["improved"], "--seed", "2", "--quiet") == 0
+    assert _estimate(measured, cfg, two["refined"], "--method", "refined", "--seed", "2",
+                     "--start", str(two["improved"]), "--quiet") == 0
+    for method in ("improved", "refined"):
+        a, b = _contents(one[method]), _contents(two[method])
+        assert a.keys() == b.keys(), method
+        for key in a:  # NaN pads the history's rows: equal where both are NaN
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{method} {key}")
+        assert a["@method"] == method
 
 
 def test_estimate_scores_use_the_detection_threshold(workdir, measured, tmp_path):

@@ -41,12 +41,17 @@ keep-going: true
 # attempt. See the README, "On a cluster", for the figures.
 set-threads:
   estimate: 1
+  estimate_improved_refined: 1
 set-resources:
   # CMDEA 26-79 s, refined 47-117 s with its start, regular GA 94 s (README, unloaded);
   # loaded: improved 358 s wall, 83 s CPU, 219 MB; refined 269 s wall, 68 s CPU, 284 MB
   estimate:
     mem_mb: 1000
     runtime: 20 * attempt
+  # the improved estimate and the refined one from it, one job: the two above in a row
+  estimate_improved_refined:
+    mem_mb: 1000
+    runtime: 30 * attempt
   # 19 s wall, 3.8 s CPU, 222 MB (the first job after installing compiles the kernel)
   effect_index:
     runtime: 10 * attempt

@@ -60,9 +60,9 @@ def _check_speed(speed: float) -> None:
         raise UsageError(f"--speed: {speed} km/h must be > 0")
 
 
-def _check_out(path: str) -> None:
+def _check_out(path: str, option: str = "-o") -> None:
     if Path(path).exists() and Path(path).is_dir():
-        raise UsageError(f"-o: {path} is a directory")
+        raise UsageError(f"{option}: {path} is a directory")
 
 
 def _progress(quiet: bool):
@@ -457,7 +457,8 @@ def _robust_output(result) -> dict | None:
             "flagged": fit.flagged, "flag_z": fit.flag_z, "reference_state": fit.reference_state}
 
 
-def _write_estimate(args, config: dict, measured: dict, truth, result, scores: dict) -> None:
+def _write_estimate(args, config: dict, measured: dict, truth, result, scores: dict,
+                    output: str) -> None:
     from cmdea.hdf5io import write_estimate
 
     told = measured["attrs"] if truth is None else truth["attrs"]  # bookkeeping only
@@ -468,7 +469,7 @@ def _write_estimate(args, config: dict, measured: dict, truth, result, scores: d
     for i, phase in enumerate(result.phases):
         history[i, : len(phase.best_objective)] = phase.best_objective
     attrs = {
-        "method": args.method,
+        "method": result.method,
         "seed": args.seed,
         "speed_kmh": float(measured["attrs"]["speed_kmh"]),
         "spectrum": str(told.get("spectrum", "")),
@@ -483,7 +484,7 @@ def _write_estimate(args, config: dict, measured: dict, truth, result, scores: d
         attrs["true_speed_kmh"] = float(told.get("speed_kmh", np.nan))
         attrs["lead_in_m"] = float(told.get("lead_in_m", 0.0))
     write_estimate(
-        args.output,
+        output,
         config_text=_config_text(config),
         attrs=attrs,
         damage=result.damage,
@@ -497,7 +498,6 @@ def _write_estimate(args, config: dict, measured: dict, truth, result, scores: d
 
 
 def cmd_estimate(args) -> None:
-    from cmdea import metrics
     from cmdea.config import estimation_options, load_config, refuse_variability
     from cmdea.estimation import METHODS, STARTS_FROM_IMPROVED, Estimator
     from cmdea.hdf5io import read_truth
@@ -511,6 +511,8 @@ def cmd_estimate(args) -> None:
         raise UsageError("--start: only the refined and robust methods start from an estimate")
     if args.reference and args.method != "robust":
         raise UsageError("--reference: only the robust method takes reference passes")
+    if args.save_start is not None:
+        _check_save_start(args)
     config = load_config(args.config)
     refuse_variability(config)
     options = estimation_options(config, args.generations)
@@ -520,6 +522,14 @@ def cmd_estimate(args) -> None:
     start = _read_start(args.start) if args.start else None
     say = _progress(args.quiet)
     estimator = Estimator(model, signal, measured["track/damage"], options, progress=say)
+    truth = read_truth(args.input)  # scoring only: no estimate below sees it
+    if args.save_start is not None:
+        # The improved estimate the refined fit starts from, written as `--method improved`
+        # writes it; the fit then runs as from `--start` that file, in the same process.
+        say(f"estimate: improved, {model.geometry.n_estimated} units, seed {args.seed}")
+        first = estimator.run("improved", np.random.default_rng(args.seed))
+        _score_and_write(args, config, measured, truth, first, args.save_start, say)
+        start = first.damage
     say(f"estimate: {args.method}, {model.geometry.n_estimated} units, seed {args.seed}")
     if settled > 0:
         say(f"estimate: the record reaches back before the pass: the model's train settles "
@@ -527,18 +537,36 @@ def cmd_estimate(args) -> None:
     result = estimator.run(args.method, np.random.default_rng(args.seed), start=start,
                            references=references,
                            settle_m=settled if args.method == "robust" else None)
-    truth = read_truth(args.input)  # scoring only: the estimate above never saw it
+    _score_and_write(args, config, measured, truth, result, args.output, say)
+    if result.robust is not None:
+        say(f"estimate: {int(result.robust.flagged.sum())} units flagged damaged "
+            f"(d - {result.robust.flag_z:g} std > 0)")
+
+
+def _check_save_start(args) -> None:
+    """--save-start: refined only, without --start, to a file other than -o."""
+    if args.method != "refined":
+        raise UsageError("--save-start: only the refined method writes the improved estimate "
+                         "it starts from")
+    if args.start:
+        raise UsageError("--save-start: the start is read from --start, not estimated")
+    _check_out(args.save_start, "--save-start")
+    if Path(args.save_start).resolve() == Path(args.output).resolve():
+        raise UsageError(f"--save-start: {args.save_start} is also the -o file")
+
+
+def _score_and_write(args, config: dict, measured: dict, truth, result, output: str,
+                     say) -> None:
+    from cmdea import metrics
+
     scores = ({} if truth is None
               else metrics.summarize(truth["estimated_damage"], result.damage, args.threshold))
-    _write_estimate(args, config, measured, truth, result, scores)
+    _write_estimate(args, config, measured, truth, result, scores, output)
     if scores:
         say(
             f"estimate: E = {scores['E']:.4e}, max |error| = {scores['max_abs_error']:.4f}, "
             f"{result.wall_time_s:.1f} s, {result.n_forward_evaluations} simulations"
         )
-    if result.robust is not None:
-        say(f"estimate: {int(result.robust.flagged.sum())} units flagged damaged "
-            f"(d - {result.robust.flag_z:g} std > 0)")
 
 
 def cmd_bench(args) -> None:
@@ -653,6 +681,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", type=int, help="override estimation max_generations")
     p.add_argument("--start", help="refined only: start from this estimate file's /estimate/damage "
                    "(e.g. the improved estimate with the same seed) instead of running the GA")
+    p.add_argument("--save-start", metavar="IMPROVED.h5",
+                   help="refined only, without --start: run the improved method first, write "
+                   "its estimate here (the file --method improved writes) and refine it, in "
+                   "one process: the -o file is the one --start IMPROVED.h5 gives")
     p.add_argument("--reference", action="append", default=[], metavar="REF.h5",
                    help="robust only: an earlier measured pass of the same train over the same "
                    "stretch (any speed); the degrees reported are those developed since. "

@@ -84,6 +84,7 @@ RESOURCES = {
     "noise": {"mem_mb": 600, "runtime": 5},
     "effect_index": {"mem_mb": 1000, "runtime": 10},
     "estimate": {"mem_mb": 1000, "runtime": 15},
+    "estimate_improved_refined": {"mem_mb": 1000, "runtime": 25},
 }
 
 
@@ -184,6 +185,12 @@ def starts_from_improved(name: str, method: str) -> bool:
     """The refined estimator refines the phased GA's estimate of the same GA seed; where the
     scenario runs the improved method too, that estimate is reused instead of recomputed."""
     return method == "refined" and "improved" in SCENARIOS[name]["methods"]
+
+
+def paired_scenarios() -> list[str]:
+    """The scenarios whose improved and refined estimates of a GA seed come from one job (rule
+    estimate_improved_refined): every scenario that runs both methods."""
+    return [n for n, s in SCENARIOS.items() if {"improved", "refined"} <= set(s["methods"])]
 
 
 def estimate_inputs(wildcards) -> dict:

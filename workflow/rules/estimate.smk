@@ -30,6 +30,43 @@ rule estimate:
         " > {log} 2>&1"
 
 
+rule estimate_improved_refined:
+    """The improved estimate of a GA seed and the refined one from it, in one process (cmdea
+    estimate --method refined --save-start): the two files the estimate rule would write, bit
+    for bit, at one start-up (imports, model, kernels) instead of two. Every scenario that
+    runs both methods takes this rule for them."""
+    input:
+        measured=lambda w: measured_file(w.scenario),
+        model=MODEL_CONFIG,
+        defaults=DEFAULT_MODEL,
+    output:
+        improved=f"{RESULTS}/estimate/{{scenario}}/improved_seed{{seed}}.h5",
+        refined=f"{RESULTS}/estimate/{{scenario}}/refined_seed{{seed}}.h5",
+    log:
+        f"{RESULTS}/logs/estimate/{{scenario}}/improved_refined_seed{{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/estimate/{{scenario}}/improved_refined_seed{{seed}}.tsv"
+    wildcard_constraints:
+        scenario=_alternatives(paired_scenarios()),
+    params:
+        generations=(
+            f"--generations {config['ga']['generations']}"
+            if config["ga"]["generations"] is not None
+            else ""
+        ),
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["estimate_improved_refined"]["mem_mb"],
+        runtime=RESOURCES["estimate_improved_refined"]["runtime"],
+    shell:
+        "cmdea estimate {input.measured} --config {input.model} --method refined"
+        " --seed {wildcards.seed} {params.generations} --save-start {output.improved}"
+        " --quiet -o {output.refined} > {log} 2>&1"
+
+
+ruleorder: estimate_improved_refined > estimate
+
+
 rule metrics:
     """E (paper Eq. 13), max |error|, precision and recall of every GA seed, and their
     medians."""
