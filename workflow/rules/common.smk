@@ -194,11 +194,10 @@ def paired_scenarios() -> list[str]:
 
 
 def estimate_inputs(wildcards) -> dict:
-    out = {"measured": measured_file(wildcards.scenario), "model": MODEL_CONFIG,
-           "defaults": DEFAULT_MODEL}
-    if starts_from_improved(wildcards.scenario, wildcards.method):
-        out["start"] = estimate_file(wildcards.scenario, "improved", wildcards.seed)
-    return out
+    # a refined fit whose scenario runs the improved method too is rule
+    # estimate_improved_refined's; here it runs the phased GA itself
+    return {"measured": measured_file(wildcards.scenario), "model": MODEL_CONFIG,
+            "defaults": DEFAULT_MODEL}
 
 
 def metrics_inputs(wildcards) -> dict:

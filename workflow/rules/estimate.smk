@@ -3,8 +3,9 @@
 
 
 rule estimate:
-    """CMDEA (improved), the regular GA or the refined estimator on the measured signal; the
-    refined one starts from the improved estimate of the same GA seed."""
+    """CMDEA (improved), the regular GA or the refined estimator on the measured signal, one
+    GA seed; where a scenario runs improved and refined, rule estimate_improved_refined makes
+    both."""
     input:
         unpack(estimate_inputs),
     output:
@@ -19,14 +20,13 @@ rule estimate:
             if config["ga"]["generations"] is not None
             else ""
         ),
-        start=lambda w, input: f"--start {input.start}" if "start" in input.keys() else "",
     threads: 1
     resources:
         mem_mb=RESOURCES["estimate"]["mem_mb"],
         runtime=RESOURCES["estimate"]["runtime"],
     shell:
         "cmdea estimate {input.measured} --config {input.model} --method {wildcards.method}"
-        " --seed {wildcards.seed} {params.generations} {params.start} --quiet -o {output}"
+        " --seed {wildcards.seed} {params.generations} --quiet -o {output}"
         " > {log} 2>&1"
 
 
