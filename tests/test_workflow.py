@@ -610,13 +610,18 @@ def test_schema_refuses_bad_field_entry(validator, default_config, case):
 
 def test_field_dry_run_on_the_ci_variant():
     """The CI variant's field DAG: its three scenarios, one realisation, the reduced GA, the
-    refined estimator starting from the improved one, regular only in the ideal scenario."""
+    refined estimator starting from the improved one (both from one job), regular only in the
+    ideal scenario."""
     result = _snakemake("field", "--forceall", "--configfile", "config/ci.yaml", "--printshellcmds")
     output = result.stdout + result.stderr
     assert result.returncode == 0, output[-3000:]
     assert "results/ci/field/summary.csv" in output
     assert "results/ci/field/estimate/pads_p10/refined_r1.h5" in output
     assert "--start results/ci/field/estimate/pads_p10/improved_r1.h5" in output
+    refined = next(x for x in output.splitlines()
+                   if "-o results/ci/field/estimate/pads_p10/refined_r1.h5" in x)
+    assert "--method refined" in refined
+    assert "--save-start results/ci/field/estimate/pads_p10/improved_r1.h5" in refined
     assert "results/ci/field/estimate/ideal/regular_r1.h5" in output
     assert "estimate/field/regular" not in output and "mortar_m10" not in output
     assert "--generations 30" in output and "--lead-in-m 65" in output

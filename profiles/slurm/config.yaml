@@ -90,6 +90,9 @@ set-resources:
   field_estimate:
     mem_mb: 1000
     runtime: 20 * attempt
+  field_estimate_improved_refined:
+    mem_mb: 1000
+    runtime: 30 * attempt
 
 # Short jobs run together in one SLURM job instead of each waiting in the queue:
 # - signal: the rail profile of a spectrum, the passes of every scenario on it and their

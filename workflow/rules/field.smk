@@ -157,8 +157,9 @@ rule field_reference_measure:
 
 rule field_estimate:
     """An estimator with its (nominal) model on the campaign's record; refined and robust start
-    from the improved estimate of the same realisation, robust_ref is robust given the
-    scenario's reference pass."""
+    from the improved estimate of the same realisation (refined and improved from one job,
+    field_estimate_improved_refined, where the scenario runs both), robust_ref is robust given
+    the scenario's reference pass."""
     input:
         unpack(_field_estimate_inputs),
     output:
@@ -187,6 +188,44 @@ rule field_estimate:
         "cmdea estimate {input.measured} --config {input.model} --method {params.method}"
         " --seed {wildcards.realisation} {params.generations} {params.start}"
         " {params.reference} --threshold {params.threshold} --quiet -o {output} > {log} 2>&1"
+
+
+rule field_estimate_improved_refined:
+    """The improved estimate of a realisation and the refined one from it in one process
+    (cmdea estimate --method refined --save-start), as rule estimate_improved_refined: the
+    files field_estimate would write, at one start-up instead of two."""
+    input:
+        measured=lambda w: field_file("measure", w.fscenario, w.realisation),
+        model=lambda w: field_estimator_model(w.fscenario),
+        defaults=DEFAULT_MODEL,
+    output:
+        improved=f"{FIELD_DIR}/estimate/{{fscenario}}/improved_r{{realisation}}.h5",
+        refined=f"{FIELD_DIR}/estimate/{{fscenario}}/refined_r{{realisation}}.h5",
+    log:
+        f"{FIELD_DIR}/logs/estimate/{{fscenario}}/improved_refined_r{{realisation}}.log",
+    benchmark:
+        f"{FIELD_DIR}/benchmarks/estimate/{{fscenario}}/improved_refined_r{{realisation}}.tsv"
+    wildcard_constraints:
+        fscenario=_alternatives(field_paired_scenarios()),
+    threads: 1
+    resources:
+        mem_mb=RESOURCES["estimate_improved_refined"]["mem_mb"],
+        runtime=RESOURCES["estimate_improved_refined"]["runtime"],
+    params:
+        generations=(
+            f"--generations {config['ga']['generations']}"
+            if config["ga"]["generations"] is not None
+            else ""
+        ),
+        threshold=config["detection_threshold"],
+    shell:
+        "cmdea estimate {input.measured} --config {input.model} --method refined"
+        " --seed {wildcards.realisation} {params.generations}"
+        " --save-start {output.improved} --threshold {params.threshold} --quiet"
+        " -o {output.refined} > {log} 2>&1"
+
+
+ruleorder: field_estimate_improved_refined > field_estimate
 
 
 rule field_metrics:

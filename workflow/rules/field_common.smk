@@ -124,6 +124,12 @@ def _starts_from_improved(name: str, method: str) -> bool:
     return FIELD_METHODS[method] in STARTS_FROM_IMPROVED and "improved" in field_methods(name)
 
 
+def field_paired_scenarios() -> list[str]:
+    """The scenarios whose improved and refined estimates of a realisation come from one job
+    (field_estimate_improved_refined), every one that runs both methods."""
+    return [n for n in FIELD_SCENARIOS if {"improved", "refined"} <= set(field_methods(n))]
+
+
 def _field_estimate_inputs(wildcards) -> dict:
     name, method, realisation = wildcards.fscenario, wildcards.fmethod, wildcards.realisation
     out = {"measured": field_file("measure", name, realisation),
