@@ -26,6 +26,11 @@ METHOD_ORDER = tuple(
     sorted(METHODS, key=lambda m: _ROW_ORDER.index(m) if m in _ROW_ORDER else len(_ROW_ORDER))
 )
 SCRIPTS = Path(workflow.basedir) / "workflow" / "scripts"
+# cmdea estimate's option for ga.generations (empty: the model file's max_generations)
+GENERATIONS_OPTION = (
+    f"--generations {config['ga']['generations']}" if config["ga"]["generations"] is not None
+    else ""
+)
 
 
 def _alternatives(names) -> str:

@@ -15,11 +15,7 @@ rule estimate:
     benchmark:
         f"{RESULTS}/benchmarks/estimate/{{scenario}}/{{method}}_seed{{seed}}.tsv"
     params:
-        generations=(
-            f"--generations {config['ga']['generations']}"
-            if config["ga"]["generations"] is not None
-            else ""
-        ),
+        generations=GENERATIONS_OPTION,
     threads: 1
     resources:
         mem_mb=RESOURCES["estimate"]["mem_mb"],
@@ -49,11 +45,7 @@ rule estimate_improved_refined:
     wildcard_constraints:
         scenario=_alternatives(paired_scenarios()),
     params:
-        generations=(
-            f"--generations {config['ga']['generations']}"
-            if config["ga"]["generations"] is not None
-            else ""
-        ),
+        generations=GENERATIONS_OPTION,
     threads: 1
     resources:
         mem_mb=RESOURCES["estimate_improved_refined"]["mem_mb"],

@@ -174,11 +174,7 @@ rule field_estimate:
         runtime=RESOURCES["estimate"]["runtime"],
     params:
         method=lambda w: FIELD_METHODS[w.fmethod],
-        generations=(
-            f"--generations {config['ga']['generations']}"
-            if config["ga"]["generations"] is not None
-            else ""
-        ),
+        generations=GENERATIONS_OPTION,
         start=lambda w, input: f"--start {input.start}" if "start" in input.keys() else "",
         reference=lambda w, input: (
             f"--reference {input.reference}" if "reference" in input.keys() else ""
@@ -212,11 +208,7 @@ rule field_estimate_improved_refined:
         mem_mb=RESOURCES["estimate_improved_refined"]["mem_mb"],
         runtime=RESOURCES["estimate_improved_refined"]["runtime"],
     params:
-        generations=(
-            f"--generations {config['ga']['generations']}"
-            if config["ga"]["generations"] is not None
-            else ""
-        ),
+        generations=GENERATIONS_OPTION,
         threshold=config["detection_threshold"],
     shell:
         "cmdea estimate {input.measured} --config {input.model} --method refined"
