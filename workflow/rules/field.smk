@@ -191,9 +191,7 @@ rule field_estimate_improved_refined:
     (cmdea estimate --method refined --save-start), as rule estimate_improved_refined: the
     files field_estimate would write, at one start-up instead of two."""
     input:
-        measured=lambda w: field_file("measure", w.fscenario, w.realisation),
-        model=lambda w: field_estimator_model(w.fscenario),
-        defaults=DEFAULT_MODEL,
+        unpack(lambda w: field_estimator_inputs(w.fscenario, w.realisation)),
     output:
         improved=f"{FIELD_DIR}/estimate/{{fscenario}}/improved_r{{realisation}}.h5",
         refined=f"{FIELD_DIR}/estimate/{{fscenario}}/refined_r{{realisation}}.h5",

@@ -130,10 +130,15 @@ def field_paired_scenarios() -> list[str]:
     return [n for n in FIELD_SCENARIOS if {"improved", "refined"} <= set(field_methods(n))]
 
 
+def field_estimator_inputs(name: str, realisation) -> dict:
+    """What every estimation of a realisation reads: its record and the estimator's model."""
+    return {"measured": field_file("measure", name, realisation),
+            "model": field_estimator_model(name), "defaults": DEFAULT_MODEL}
+
+
 def _field_estimate_inputs(wildcards) -> dict:
     name, method, realisation = wildcards.fscenario, wildcards.fmethod, wildcards.realisation
-    out = {"measured": field_file("measure", name, realisation),
-           "model": field_estimator_model(name), "defaults": DEFAULT_MODEL}
+    out = field_estimator_inputs(name, realisation)
     if _starts_from_improved(name, method):
         out["start"] = field_estimate(name, "improved", realisation)
     if method == "robust_ref":
