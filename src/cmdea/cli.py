@@ -1,4 +1,5 @@
-"""The ``cmdea`` command line: simulate, measure, add noise, estimate, effect index, benchmark.
+"""The ``cmdea`` command line: simulate, measure, import and export a campaign, add noise,
+estimate, effect index, benchmark.
 
 Every command writes its output through a temporary file renamed on success. Bad input (a
 :class:`cmdea.errors.InputError`) ends with one line on stderr naming the field and exit
@@ -98,6 +99,46 @@ def cmd_measure(args) -> None:
 
     _check_out(args.output)
     measure(args.input, args.output, _measure_options(args), args.seed)
+
+
+def cmd_import(args) -> None:
+    from cmdea.config import load_config
+    from cmdea.pipelines.campaign import ImportRequest, import_record
+
+    _check_out(args.output)
+    if not (np.isfinite(args.register_window_m) and args.register_window_m > 0):
+        raise UsageError(f"--register-window-m: {args.register_window_m:g} must be > 0 (m)")
+    if args.first_slab_chainage_m is not None:
+        if not np.isfinite(args.first_slab_chainage_m):
+            raise UsageError(f"--first-slab-chainage-m: {args.first_slab_chainage_m} must be "
+                             "finite (m)")
+        if args.layout:
+            raise UsageError("--first-slab-chainage-m: the layout file gives the slabs' starts")
+    request = ImportRequest(args.acceleration, args.positions, args.profile, args.output,
+                            args.layout, args.acceleration_unit, args.axle,
+                            args.first_slab_chainage_m, not args.no_register,
+                            args.register_window_m)
+    import_record(load_config(args.config), request, _progress(args.quiet))
+
+
+def cmd_export(args) -> None:
+    from cmdea.config import load_config
+    from cmdea.pipelines.campaign import ExportRequest, export_record
+
+    if Path(args.output).exists() and not Path(args.output).is_dir():
+        raise UsageError(f"-o: {args.output} is a file, not a directory")
+    if args.chainage_origin_m is not None and not np.isfinite(args.chainage_origin_m):
+        raise UsageError(f"--chainage-origin-m: {args.chainage_origin_m} must be finite (m)")
+    if not (np.isfinite(args.position_rate_hz) and args.position_rate_hz >= 0):
+        raise UsageError(f"--position-rate-hz: {args.position_rate_hz:g} must be >= 0 (Hz; 0: "
+                         "a fix per sample)")
+    if not (np.isfinite(args.profile_spacing_m) and args.profile_spacing_m >= 0):
+        raise UsageError(f"--profile-spacing-m: {args.profile_spacing_m:g} must be >= 0 (m; 0: "
+                         "the record's own points)")
+    request = ExportRequest(args.input, args.output, args.chainage_origin_m,
+                            args.acceleration_unit, args.position_rate_hz,
+                            args.profile_spacing_m, args.gzip)
+    export_record(load_config(args.config), request, _progress(args.quiet))
 
 
 def cmd_effect_index(args) -> None:
@@ -233,6 +274,59 @@ def _add_measure(sub) -> None:
     p.set_defaults(func=cmd_measure)
 
 
+def _add_campaign(sub) -> None:
+    """``cmdea import`` and ``cmdea export``: a campaign's files to a record and back."""
+    units = ("m/s2", "g")
+    p = sub.add_parser("import", help="a campaign's files (acceleration, positions, profile, "
+                       "layout: CSV or Parquet) as a measured record of the model's sampling")
+    p.add_argument("--acceleration", required=True, metavar="F",
+                   help="time_s and one column per axle box, e.g. 'axle_1 [g]' (positive "
+                   "downward)")
+    p.add_argument("--positions", required=True, metavar="F",
+                   help="time_s, chainage_m: odometer or GNSS fixes at any rate")
+    p.add_argument("--profile", required=True, metavar="F",
+                   help="chainage_m, level_mm: the recording car's longitudinal level, "
+                   "positive downward")
+    p.add_argument("--layout", metavar="F", help="slab, start_chainage_m (default: regular "
+                   "slabs of the model's slab.length)")
+    p.add_argument("--config", help="model YAML overriding config/model.yaml (its "
+                   "integration.sampling_rate and slab.length)")
+    p.add_argument("--acceleration-unit", choices=units,
+                   help="unit of axle columns whose header gives none")
+    p.add_argument("--axle", metavar="NAME", help="the axle estimated from (default: the "
+                   "first column after time_s)")
+    p.add_argument("--first-slab-chainage-m", type=float, metavar="C",
+                   help="without --layout: the first slab's start (default: the profile's "
+                   "first chainage)")
+    p.add_argument("--no-register", action="store_true",
+                   help="take the profile's chainage as given (no registration)")
+    p.add_argument("--register-window-m", type=float, default=60.0, metavar="M",
+                   help="length of record the registration simulates and compares (default "
+                   "60)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("-o", "--output", required=True)
+    p.set_defaults(func=cmd_import)
+
+    p = sub.add_parser("export", help="a measured record as a campaign's files (CSV, full "
+                       "precision)")
+    p.add_argument("input", help="a cmdea measure or cmdea import output")
+    p.add_argument("--chainage-origin-m", type=float, metavar="C",
+                   help="chainage of the record's x = 0 (default: its chainage_origin_m)")
+    p.add_argument("--config", help="model YAML overriding config/model.yaml (slab.length, "
+                   "and geometry.slabs for a record without a layout)")
+    p.add_argument("--acceleration-unit", choices=units, default="m/s2",
+                   help="unit of the acceleration file (default m/s2)")
+    p.add_argument("--position-rate-hz", type=float, default=100.0, metavar="HZ",
+                   help="rate of the position fixes (default 100; 0: one per sample)")
+    p.add_argument("--profile-spacing-m", type=float, default=0.25, metavar="M",
+                   help="spacing of the profile's points (default 0.25; 0: the record's own "
+                   "points)")
+    p.add_argument("--gzip", action="store_true", help="acceleration.csv.gz")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_export)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from cmdea.estimation import DEFAULT_START_METHOD, METHODS, START_METHODS
     from cmdea.metrics import DETECTION_THRESHOLD
@@ -257,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     _add_measure(sub)
+    _add_campaign(sub)
 
     p = sub.add_parser("noise", help="add Gaussian noise at a fraction of the signal RMS")
     p.add_argument("input")

@@ -7,7 +7,8 @@ Every layout of the project is read and written here and nowhere else (docs/file
   ``/irregularity``;
 * a *measured* file (``cmdea measure``): what a campaign has, ``/signal`` and
   ``/irregularity`` at the paths a simulated file has them, and the truth in ``/truth``
-  (the simulated file it was made from), which no estimator reads;
+  (the simulated file it was made from), which no estimator reads; a measured file
+  imported from a campaign's files (``cmdea import``) adds ``/line`` and every axle's record;
 * an *estimate* file (``cmdea estimate``): ``/estimate``;
 * an *effect index* file (``cmdea effect-index``): ``/effect``.
 
@@ -333,6 +334,80 @@ def write_campaign(
         _copy_into(src, truth)
         for key, value in truth_attrs.items():
             truth.attrs[key] = value
+
+
+def write_line_record(
+    path: str | Path,
+    *,
+    config_text: str,
+    attrs: dict,
+    time_s,
+    position_m,
+    wheel_acceleration,
+    axle_acceleration,
+    axles: list[str],
+    sampling_rate_hz: float,
+    profile_x,
+    profile_z,
+    slab_start_chainage_m,
+    slab_id: list[str],
+) -> None:
+    """A measured file imported from a campaign's files (``cmdea import``).
+
+    The measured layout at the paths the estimator reads (``/signal/wheel_acceleration``:
+    the axle the estimators model, ``/signal/position_m``, ``/signal/time_s``,
+    ``/irregularity``, root ``speed_kmh`` and ``config``), in model coordinates (x = 0 at the
+    first slab's start), plus every axle's record ``/signal/axle_acceleration`` (n x axles,
+    attribute ``axles``), the line's slabs ``/line/slab_start_chainage_m`` and
+    ``/line/slab_id``, and ``attrs`` (chainage_origin_m, line_slabs, the import's and the
+    registration's figures) as root attributes.
+    """
+    text = h5py.string_dtype()
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, attrs)
+        sig = fh.create_group("signal")
+        write_dataset(sig, "wheel_acceleration", wheel_acceleration, "m/s^2",
+                      sampling_rate_hz=sampling_rate_hz,
+                      description="front axle-box vertical acceleration, positive downward, "
+                      "resampled to the model's rate")
+        axle = write_dataset(sig, "axle_acceleration", axle_acceleration, "m/s^2",
+                             sampling_rate_hz=sampling_rate_hz,
+                             description="vertical acceleration of each axle box, positive "
+                             "downward, one column per axle")
+        axle.attrs["axles"] = np.array(axles, dtype=object).astype(text)
+        write_dataset(sig, "position_m", position_m, "m",
+                      description="front wheel position from the positions file, chainage "
+                      "minus chainage_origin_m")
+        write_dataset(sig, "time_s", time_s, "s", description="the logger's clock")
+        irr = fh.create_group("irregularity")
+        write_dataset(irr, "x_m", profile_x, "m", description="the recording car's chainage "
+                      "minus chainage_origin_m, plus the registration's shift")
+        write_dataset(irr, "z_m", profile_z, "m", description="longitudinal level as the "
+                      "recording car reports it, positive downward")
+        line = fh.create_group("line")
+        write_dataset(line, "slab_start_chainage_m", slab_start_chainage_m, "m",
+                      description="chainage of each slab's start, in order along the line")
+        ids = line.create_dataset("slab_id", data=np.array(slab_id, dtype=object), dtype=text)
+        ids.attrs["units"] = "1"
+        ids.attrs["description"] = "each slab's id in the line's layout"
+
+
+def read_line(path: str | Path) -> dict:
+    """The line of a measured file: ``slab_start_chainage_m``, ``slab_id``,
+    ``chainage_origin_m``, and the axles' record ``axle_acceleration`` with ``axles``; None
+    where the file has none (a ``cmdea measure`` or ``cmdea simulate`` output)."""
+    path = Path(path)
+    with open_input(path) as fh:
+        attrs = read_attrs(fh)
+        axle = fh.get("signal/axle_acceleration")
+        return {
+            "slab_start_chainage_m": _optional(fh, "line/slab_start_chainage_m"),
+            "slab_id": ([_plain(v) for v in fh["line/slab_id"][()]]
+                        if "line/slab_id" in fh else None),
+            "chainage_origin_m": attrs.get("chainage_origin_m"),
+            "axle_acceleration": None if axle is None else axle[()],
+            "axles": None if axle is None else [_plain(v) for v in axle.attrs["axles"]],
+        }
 
 
 def read_truth(path: str | Path) -> dict | None:
