@@ -284,10 +284,13 @@ def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
 
 # ---------------------------------------------------------------------------------- import
 def least_squares_speed(time_s: np.ndarray, chainage_m: np.ndarray) -> float:
-    """The speed (km/h) of the straight line fitted to chainage against time."""
+    """The speed (km/h) of the straight line fitted to chainage against time, rounded to
+    1e-6 km/h (3 nm/s at 300 km/h, far below any odometer's resolution): the fit's rounding
+    error otherwise reaches the model, whose pass length in samples can flip with the last
+    bit of a round speed."""
     slope = np.polyfit(np.asarray(time_s, dtype=float) - time_s[0],
                        np.asarray(chainage_m, dtype=float) - chainage_m[0], 1)[0]
-    return float(slope * 3.6)
+    return round(float(slope * 3.6), 6)
 
 
 def import_campaign(campaign: dict, config: dict, axle: str | None = None,
@@ -374,13 +377,9 @@ def import_campaign(campaign: dict, config: dict, axle: str | None = None,
         raise CampaignFileError(
             f"{lay_file}: row {starts.size}, column start_chainage_m: the last slab ends at "
             f"{starts[-1] + length:.3f} m, before the record's end {record_end:.3f} m")
-    # The model's track is the slabs the profile lies under wholly.
-    kept = int(np.count_nonzero(starts + length <= px[-1] + 1e-6))
+    # The line's slabs are those the profile reaches: a layout may list the whole line.
+    kept = int(np.count_nonzero(starts < px[-1] - 1e-6))
     if kept < starts.size:
-        if starts[kept - 1] + length < record_end - 1e-6:
-            raise CampaignFileError(
-                f"{prof['file']}: row {px.size}, column chainage_m: the profile ends at "
-                f"{px[-1]:.3f} m, inside slab {ids[kept]} which the record runs over")
         progress(f"import: {starts.size - kept} slabs of the layout beyond the profile's end "
                  "left out")
         starts, ids = starts[:kept], ids[:kept]

@@ -158,10 +158,10 @@ def export_record(config: dict, request: ExportRequest,
         ids = line["slab_id"]
     else:
         slabs = int(attrs.get("line_slabs", params.geometry.slabs))
-        if x[-1] < slabs * length - 1e-6:
-            raise UsageError(f"--config: its {slabs} slabs of {length:g} m run to "
-                             f"{slabs * length:g} m, the record's profile to {x[-1]:g} m; "
-                             "give the config of the record's track")
+        if x[-1] <= (slabs - 1) * length + 1e-6:  # a slab beyond the profile's end
+            raise UsageError(f"--config: its slab {slabs} starts at {(slabs - 1) * length:g} "
+                             f"m, the record's profile ends at {x[-1]:g} m; give the config "
+                             "of the record's track")
         starts = origin + length * np.arange(slabs)
         ids = [str(i + 1) for i in range(slabs)]
     paths = write_campaign_files(
