@@ -107,14 +107,15 @@ def anti_alias_filter(up: int, down: int, model_rate_hz: float,
     """The FIR of a resampling by up/down to ``model_rate_hz``: a Kaiser-window low-pass at
     the rate logger x up, flat (0.01 % ripple at 80 dB) to 0.4 x the model rate and
     ``attenuation_db`` down from the model's Nyquist frequency 0.5 x its rate on, so that
-    nothing above the new Nyquist folds back; scaled by ``up`` for the zero-stuffing."""
+    nothing above the new Nyquist folds back. Unit gain at 0 Hz: resample_poly scales it by
+    ``up`` for the zero-stuffing."""
     fast = model_rate_hz * down  # = logger rate x up, the rate the filter runs at
     edge_pass, edge_stop = 0.4 * model_rate_hz, 0.5 * model_rate_hz
     numtaps, beta = sps.kaiserord(attenuation_db, (edge_stop - edge_pass) / (0.5 * fast))
     numtaps += 1 - numtaps % 2  # odd: a symmetric filter of integer delay, zero phase
     taps = sps.firwin(numtaps, 0.5 * (edge_pass + edge_stop), window=("kaiser", beta),
                       fs=fast)
-    return taps * up
+    return taps
 
 
 def resample(values: np.ndarray, logger_rate_hz: float, model_rate_hz: float) -> np.ndarray:
