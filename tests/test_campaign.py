@@ -399,14 +399,26 @@ def test_export_needs_the_records_track(record, tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------------ round trip
-def test_measure_export_import_estimates_the_records_degrees(workdir, record, tmp_path):
+@pytest.mark.parametrize("chain, register", [
+    (["--noise-level", "0.01", "--seed", "0"], []),
+    ([], []),
+    # The odometer's 0.5 % scale error puts the record's features up to 0.12 m from the
+    # profile's: the registration sees it (+0.05 m over its window) and shifts the profile,
+    # which the record itself does not; the round trip is the import without it.
+    (["--speed-error", "0.005", "--noise-level", "0.02"], ["--no-register"]),
+], ids=["1% noise", "clean", "odometer error"])
+def test_measure_export_import_estimates_the_records_degrees(simulated, tmp_path, chain,
+                                                             register):
     """cmdea measure -> export -> import -> estimate (refined from its default start, no GA)
-    gives the degrees of the record itself within 1e-6."""
+    gives the degrees of the record itself within 1e-6 (the clean record: a round speed,
+    whose model pass is a whole number of samples)."""
+    record = tmp_path / "measured.h5"
+    assert main(["measure", str(simulated), *chain, "-o", str(record)]) == 0
     files = tmp_path / "files"
     assert main(["export", str(record), "--config", CI_CONFIG, "--chainage-origin-m",
                  str(ORIGIN), "--profile-spacing-m", "0", "--quiet", "-o", str(files)]) == 0
     imported = tmp_path / "imported.h5"
-    assert _import(_files(files), imported) == 0
+    assert _import(_files(files), imported, *register) == 0
     degrees = []
     for source in (record, imported):
         out = tmp_path / f"{Path(source).stem}-estimate.h5"
@@ -414,4 +426,6 @@ def test_measure_export_import_estimates_the_records_degrees(workdir, record, tm
                      "--quiet", "-o", str(out)]) == 0
         degrees.append(hdf5io.read_estimate(out)["damage"])
     assert degrees[0].max() > 0.3  # the record's damage is found at all
+    print(f"round trip: max |d_imported - d_record| = "
+          f"{np.max(np.abs(degrees[1] - degrees[0])):.3g}")
     np.testing.assert_allclose(degrees[1], degrees[0], rtol=0, atol=1e-6)
