@@ -65,6 +65,7 @@ nav:
       - api/index.md
       - The coupled model: api/model.md
       - Track, damage, noise and measurement: api/inputs.md
+      - A campaign's files: api/campaign.md
       - Estimation: api/estimation.md
       - Metrics: api/metrics.md
       - Files, configuration, errors and pipelines: api/io.md
