@@ -429,3 +429,16 @@ def test_measure_export_import_estimates_the_records_degrees(simulated, tmp_path
     print(f"round trip: max |d_imported - d_record| = "
           f"{np.max(np.abs(degrees[1] - degrees[0])):.3g}")
     np.testing.assert_allclose(degrees[1], degrees[0], rtol=0, atol=1e-6)
+
+
+def test_parquet_without_an_engine_is_one_line(campaign, tmp_path, monkeypatch, capsys):
+    def no_engine(*args, **kwargs):
+        raise ImportError("Unable to find a usable engine")
+
+    monkeypatch.setattr(pd, "read_parquet", no_engine)
+    (tmp_path / "acceleration.parquet").write_bytes(b"PAR1")
+    out = tmp_path / "record.h5"
+    assert _import(_files(campaign, acceleration=tmp_path / "acceleration.parquet"), out) == 2
+    err = capsys.readouterr().err.strip()
+    assert "acceleration.parquet" in err and "pyarrow" in err and "\n" not in err
+    assert not out.exists()
