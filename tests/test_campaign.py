@@ -315,6 +315,30 @@ def test_registration_recovers_a_known_profile_offset(workdir, simulated, tmp_pa
     np.testing.assert_allclose(x, original + attrs["registration_offset_m"], atol=1e-12)
 
 
+def _band_limited(n: int, seed: int) -> np.ndarray:
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(4, [1 / 8, 1.0], btype="band", fs=1 / 0.01, output="sos")
+    return sosfiltfilt(sos, np.random.default_rng(seed).standard_normal(n))
+
+
+def test_correlation_offset_of_a_shifted_signal_and_of_an_unrelated_one():
+    """A record that runs 0.3 m ahead of the signal simulated from the profile: offset
+    -0.3 m, applied; an unrelated record: its peak below chance, no shift."""
+    from cmdea.campaign import correlation_offset
+
+    x = np.arange(0, 80, 0.01)
+    s = _band_limited(x.size + 100, 1)
+    simulated = s[:x.size]
+    measured = s[30: 30 + x.size]  # measured(x) = simulated(x + 0.3)
+    reg = correlation_offset(x, measured, x, simulated)
+    assert reg.offset_m == pytest.approx(-0.3, abs=1e-3) and reg.shift_m == reg.offset_m
+    assert reg.correlation > 0.999 and reg.confidence_m < 0.01
+    unrelated = correlation_offset(x, _band_limited(x.size, 2), x, simulated)
+    assert unrelated.correlation < unrelated.chance_correlation
+    assert unrelated.shift_m == 0.0
+
+
 def test_no_register_writes_nan_and_keeps_the_profile(campaign, tmp_path):
     out = tmp_path / "plain.h5"
     assert _import(_files(campaign), out, "--no-register") == 0

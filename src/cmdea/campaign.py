@@ -165,14 +165,17 @@ class Registration:
 
     ``offset_m``: added to the profile's chainage to align it with the record (m);
     ``correlation``: the peak's normalised cross-correlation; ``confidence_m``: the 95 %
-    half-width of the offset; ``shift_m``: the shift applied, the offset when it is resolved
-    (off lag 0 and larger than its confidence), else 0; ``window_m``: the length of record
-    compared; ``lags_m``, ``correlations``: the cross-correlation over the lags searched.
+    half-width of the offset; ``chance_correlation``: 3 / sqrt(N), a peak of unrelated
+    signals over N independent samples stays below it (at about 99.7 %); ``shift_m``: the
+    shift applied, the offset when it is resolved (a peak above chance, off lag 0 and larger
+    than its confidence), else 0; ``window_m``: the length of record compared; ``lags_m``,
+    ``correlations``: the cross-correlation over the lags searched.
     """
 
     offset_m: float
     correlation: float
     confidence_m: float
+    chance_correlation: float
     shift_m: float
     window_m: float
     lags_m: np.ndarray
@@ -197,12 +200,15 @@ def correlation_offset(position_m: np.ndarray, measured: np.ndarray,
     band-passed to ``wavelengths_m`` (where the profile dominates the response: longer than
     the pad spacing and its harmonics), the simulated start's first ``settle_m`` dropped
     (it starts from static equilibrium), and correlated over lags of +-``max_lag_m``; the peak
-    is refined by a parabola through its neighbours. A simulated pass that leads the
-    measured by lag L means the profile lies L too far along: the offset is -L.
+    is refined by a parabola through its neighbours (a peak above chance at the end of the
+    lags is refused: the offset lies beyond them). Simulated features that lie L further
+    along than the measured ones mean the profile lies L too far along: the offset is -L.
 
     The confidence is 1.96 sigma with sigma^2 = (1 - r^2) / (r^2 N (2 pi f_rms)^2), the
     delay-estimation bound for a peak correlation r, N = 2 B W independent samples over a
-    band of B cycles/m and a window W, and f_rms the simulated signal's RMS wavenumber.
+    band of B cycles/m and a window W, and f_rms the simulated signal's RMS wavenumber. A
+    peak below 3 / sqrt(N) is what unrelated signals give: the offset is reported, not
+    applied.
     """
     spacing = float(np.median(np.diff(simulated_position_m)))
     start = max(simulated_position_m[0] + settle_m, position_m[0])
@@ -221,25 +227,27 @@ def correlation_offset(position_m: np.ndarray, measured: np.ndarray,
     r = windows @ core / (np.linalg.norm(windows, axis=1) * np.linalg.norm(core))
     lags_m = (np.arange(r.size) - lag) * spacing
     k = int(np.argmax(r))
-    if k in (0, r.size - 1):
-        raise ValueError(f"register_lag: the correlation peaks at the end of the +-"
-                         f"{max_lag_m:g} m searched ({lags_m[k]:+.2f} m); the profile is "
+    shortest, longest = wavelengths_m
+    n_independent = 2.0 * (1.0 / shortest - 1.0 / longest) * core.size * spacing
+    chance = 3.0 / math.sqrt(n_independent)
+    edge = k in (0, r.size - 1)
+    if edge and r[k] > chance:
+        raise ValueError(f"register_lag: the correlation ({r[k]:.2f}) peaks at the end of the "
+                         f"+-{max_lag_m:g} m searched ({lags_m[k]:+.2f} m); the profile is "
                          "not registered within it")
-    a, b, c = r[k - 1], r[k], r[k + 1]
+    a, b, c = (r[k], r[k], r[k]) if edge else (r[k - 1], r[k], r[k + 1])
     vertex = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) < 0 else 0.0
     lead = (k - lag + vertex) * spacing
     peak = float(b - 0.25 * (a - c) * vertex)
-    shortest, longest = wavelengths_m
-    n_independent = 2.0 * (1.0 / shortest - 1.0 / longest) * core.size * spacing
     sc = s[lag: s.size - lag]
     wavenumber2 = np.mean(np.gradient(sc, spacing) ** 2) / np.mean(sc ** 2)  # (2 pi f_rms)^2
     rho = min(abs(peak), 1.0 - 1e-12)
     sigma = math.sqrt((1 - rho ** 2) / (rho ** 2 * n_independent * wavenumber2))
     confidence = 1.96 * sigma
-    resolved = k != lag and abs(lead) > confidence
+    resolved = peak > chance and k != lag and abs(lead) > confidence
     return Registration(offset_m=-lead, correlation=peak, confidence_m=confidence,
-                        shift_m=-lead if resolved else 0.0, window_m=core.size * spacing,
-                        lags_m=lags_m, correlations=r)
+                        chance_correlation=chance, shift_m=-lead if resolved else 0.0,
+                        window_m=core.size * spacing, lags_m=lags_m, correlations=r)
 
 
 def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
@@ -662,9 +670,13 @@ def write_campaign_files(directory: str | Path, *, time_s, acceleration, axles: 
                [time_s, *acc.T])
     _write_csv(paths[1], ["time_s", "chainage_m"], [fix_time_s, fix_chainage_m])
     _write_csv(paths[2], ["chainage_m", "level_mm"], [profile_chainage_m, profile_level_mm])
+    import csv
+
     from cmdea.hdf5io import atomic_path
 
-    with atomic_path(paths[3]) as tmp:
-        lines = [f"{i},{s:.17g}" for i, s in zip(slab_id, slab_start_chainage_m, strict=True)]
-        tmp.write_text("slab,start_chainage_m\n" + "\n".join(lines) + "\n")
+    with atomic_path(paths[3]) as tmp, open(tmp, "w", newline="") as fh:
+        rows = csv.writer(fh, lineterminator="\n")  # quotes an id holding a comma
+        rows.writerow(["slab", "start_chainage_m"])
+        rows.writerows([i, f"{s:.17g}"] for i, s in zip(slab_id, slab_start_chainage_m,
+                                                         strict=True))
     return paths

@@ -53,6 +53,8 @@ def import_record(config: dict, request: ImportRequest,
     reg = record["registration"]
     if reg is not None:
         applied = (f"profile shifted by {reg.shift_m:+.4f} m" if reg.shift_m else
+                   f"the peak not above chance ({reg.chance_correlation:.2f}): the profile "
+                   "kept as given" if reg.correlation <= reg.chance_correlation else
                    "not resolved from zero: the profile kept as given")
         progress(f"import: registration offset {reg.offset_m:+.4f} m +- {reg.confidence_m:.4f} "
                  f"m (95 %), peak correlation {reg.correlation:.3f} over {reg.window_m:.1f} m; "
@@ -69,6 +71,7 @@ def import_record(config: dict, request: ImportRequest,
         "registration_offset_m": nan if reg is None else reg.offset_m,
         "registration_correlation": nan if reg is None else reg.correlation,
         "registration_confidence_m": nan if reg is None else reg.confidence_m,
+        "registration_chance_correlation": nan if reg is None else reg.chance_correlation,
         "registration_shift_m": 0.0 if reg is None else reg.shift_m,
         "registration_window_m": nan if reg is None else reg.window_m,
     }
