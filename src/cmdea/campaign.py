@@ -260,7 +260,12 @@ def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
 
     One simulation: the coupled model of the config on healthy track (``slabs`` slabs of the
     line at most, the window's first slab the first whose pass the record covers), from the
-    profile as given; then :func:`correlation_offset`.
+    profile as given; then :func:`correlation_offset`. When that resolves an offset, a second
+    simulation from the profile shifted by it measures what is left: the response to a
+    shifted profile is not the shifted response (the rail is supported at pads that do not
+    move with it), which biases the first offset by a few mm, and the estimators are
+    sensitive to mm. The offset reported is the sum, its correlation and confidence the
+    second's.
     """
     import dataclasses
 
@@ -284,11 +289,23 @@ def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
     geometry = dataclasses.replace(params.geometry, slabs=n, known_slabs_before=n - 2,
                                    known_slabs_after=1)
     window = dataclasses.replace(params, geometry=geometry)
-    keep = (profile_x >= origin - 1.0) & (profile_x <= origin + n * length + 1.0)
-    model = CoupledModel(window, speed_kmh, profile_x[keep] - origin, profile_z[keep])
-    result = model.simulate(np.zeros((1, geometry.n_units)))
-    return correlation_offset(position_m, acceleration, result.position_m + origin,
-                              result.wheel_acceleration[0], max_lag_m)
+    keep = (profile_x >= origin - 1.0 - max_lag_m) & (profile_x <= origin + n * length + 1.0
+                                                       + max_lag_m)
+
+    def compare(shift_m: float) -> Registration:
+        model = CoupledModel(window, speed_kmh, profile_x[keep] + shift_m - origin,
+                             profile_z[keep])
+        result = model.simulate(np.zeros((1, geometry.n_units)))
+        return correlation_offset(position_m, acceleration, result.position_m + origin,
+                                  result.wheel_acceleration[0], max_lag_m)
+
+    first = compare(0.0)
+    if first.shift_m == 0.0:
+        return first
+    second = compare(first.shift_m)
+    offset = first.shift_m + second.offset_m
+    return dataclasses.replace(second, offset_m=offset, shift_m=offset,
+                               lags_m=second.lags_m + first.shift_m)
 
 
 # ---------------------------------------------------------------------------------- import
