@@ -1,5 +1,4 @@
-"""The ``cmdea`` command line: simulate, measure, import and export a campaign, add noise,
-estimate, effect index, benchmark.
+"""The ``cmdea`` command line: simulate, measure, import, export, noise, estimate, effect index.
 
 Every command writes its output through a temporary file renamed on success. Bad input (a
 :class:`cmdea.errors.InputError`) ends with one line on stderr naming the field and exit
