@@ -292,12 +292,25 @@ def test_a_faster_logger_is_resampled_to_the_model_rate(record, campaign, tmp_pa
 
 
 # ----------------------------------------------------------------------------- registration
-def test_registration_recovers_a_known_profile_offset(workdir, simulated, tmp_path):
-    """The recording car reports the profile 0.5 m behind (every feature at x as x - 0.5):
-    the registration finds +0.5 m within its stated confidence and shifts the profile."""
+@pytest.fixture(scope="module")
+def running(workdir):
+    """A healthy pass whose record begins 10 m before the model's: the train running."""
+    out = workdir / "running.h5"
+    assert main(["simulate", "--config", CI_CONFIG, "--seed", "5", "--lead-in-m", "10",
+                 "-o", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("pass_, car_offset", [("simulated", "-0.5"), ("running", "-0.3")])
+def test_registration_recovers_a_known_profile_offset(request, tmp_path, pass_, car_offset):
+    """The recording car reports the profile 0.5 m (0.3 m) behind (every feature at x as
+    x - 0.5): the registration finds +0.5 m within its stated confidence and shifts the
+    profile; also for a record of a train already running, which the registration's model
+    train meets running too."""
+    simulated = request.getfixturevalue(pass_)
     offset = tmp_path / "offset.h5"
     assert main(["measure", str(simulated), "--noise-level", "0.01", "--profile-offset-m",
-                 "-0.5", "-o", str(offset)]) == 0
+                 car_offset, "-o", str(offset)]) == 0
     files = tmp_path / "files"
     assert main(["export", str(offset), "--config", CI_CONFIG, "--chainage-origin-m", "0",
                  "--profile-spacing-m", "0", "--quiet", "-o", str(files)]) == 0
@@ -306,7 +319,7 @@ def test_registration_recovers_a_known_profile_offset(workdir, simulated, tmp_pa
     attrs = hdf5io.read_measured(out)["attrs"]
     confidence = attrs["registration_confidence_m"]
     assert 0 < confidence < 0.05
-    assert abs(attrs["registration_offset_m"] - 0.5) <= confidence
+    assert abs(attrs["registration_offset_m"] + float(car_offset)) <= confidence
     assert attrs["registration_correlation"] > 0.9
     assert attrs["registration_shift_m"] == attrs["registration_offset_m"]
     with h5py.File(out) as fh:

@@ -215,7 +215,8 @@ def correlation_offset(position_m: np.ndarray, measured: np.ndarray,
 
     The confidence is 1.96 sigma with sigma^2 = (1 - r^2) / (r^2 N (2 pi f_rms)^2), the
     delay-estimation bound for a peak correlation r, N = 2 B W independent samples over a
-    band of B cycles/m and a window W, and f_rms the simulated signal's RMS wavenumber. A
+    band of B cycles/m and a window W, and f_rms the simulated signal's RMS wavenumber (not
+    below a tenth of the grid's spacing, the peak's interpolation). A
     peak below 3 / sqrt(N) is what unrelated signals give: the offset is reported, not
     applied.
     """
@@ -252,11 +253,24 @@ def correlation_offset(position_m: np.ndarray, measured: np.ndarray,
     wavenumber2 = np.mean(np.gradient(sc, spacing) ** 2) / np.mean(sc ** 2)  # (2 pi f_rms)^2
     rho = min(abs(peak), 1.0 - 1e-12)
     sigma = math.sqrt((1 - rho ** 2) / (rho ** 2 * n_independent * wavenumber2))
-    confidence = 1.96 * sigma
+    # Not below a tenth of a sample's travel: the parabola through three samples of the peak
+    # and a response that is not quite a shifted copy leave that much (0.2 mm of 8.3 mm on a
+    # healthy record with 1 % noise) where the bound alone would claim less.
+    confidence = max(1.96 * sigma, 0.1 * spacing)
     resolved = peak > chance and k != lag and abs(lead) > confidence
     return Registration(offset_m=-lead, correlation=peak, confidence_m=confidence,
                         chance_correlation=chance, shift_m=-lead if resolved else 0.0,
                         window_m=core.size * spacing, lags_m=lags_m, correlations=r)
+
+
+def _window_slabs(params, position_m: np.ndarray, first: int, slabs: int,
+                  window_m: float) -> int:
+    """Slabs of the window's model from line slab ``first``: until its pass (front wheel to
+    estimated_end + end_margin) covers ``window_m`` or reaches the record's end."""
+    length = params.geometry.slab_length
+    reach = position_m[-1] - first * length - params.end_margin
+    return min(math.ceil((params.front_start + window_m) / length) + 1,
+               math.floor(reach / length + 1e-9) + 1, slabs - first)
 
 
 def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
@@ -268,53 +282,81 @@ def register_profile(config: dict, speed_kmh: float, position_m: np.ndarray,
     ``position_m`` (model coordinates) over about ``window_m`` of its start.
 
     One simulation: the coupled model of the config on healthy track (``slabs`` slabs of the
-    line at most, the window's first slab the first whose pass the record covers), from the
-    profile as given; then :func:`correlation_offset`. When that resolves an offset, a second
-    simulation from the profile shifted by it measures what is left: the response to a
-    shifted profile is not the shifted response (the rail is supported at pads that do not
-    move with it), which biases the first offset by a few mm, and the estimators are
-    sensitive to mm. The offset reported is the sum, its correlation and confidence the
-    second's.
+    line at most), from the profile as given; then :func:`correlation_offset`. A record of a
+    train already running (it reaches back before the window's pass) is compared with a
+    model train that runs up to ``estimation.robust_settle_m`` before the window on healthy
+    lead-in slabs (:func:`cmdea.config.with_lead_in`; the profile mirrored where it does not
+    reach back, :func:`cmdea.measured.settling_profile`), so that neither carries a start
+    transient the other has not: the window starts that far into the record where the record
+    is long enough. When the first comparison resolves an offset, a second simulation from
+    the profile shifted by it measures what is left: the response to a shifted profile is
+    not the shifted response (the rail is supported at pads that do not move with it),
+    which biases the first offset by a few mm, and the estimators are sensitive to mm. The
+    offset reported is the sum, its correlation and confidence the second's.
     """
     import dataclasses
 
-    from cmdea.config import model_parameters
+    from cmdea.config import model_parameters, values, with_lead_in
+    from cmdea.measured import MeasuredFileError, settling_profile
     from cmdea.model import CoupledModel
 
     params = model_parameters(config)
+    settle = float(values(config)["estimation"]["robust_settle_m"])
     length = params.geometry.slab_length
     position_m = np.asarray(position_m, dtype=float)
-    first = max(0, math.ceil((position_m[0] - params.front_start) / length - 1e-9))
+    least = 2 * (2 * max_lag_m) + 6.0  # m of pass the comparison needs, its settling included
+
+    def pass_length(first: int, n: int) -> float:
+        return (n - 1) * length + params.end_margin - params.front_start if n >= 3 else 0.0
+
+    # The window's first slab: where the record reaches `settle` back before its pass, if the
+    # record is long enough from there; else the first slab whose pass the record covers.
+    earliest = max(0, math.ceil((position_m[0] - params.front_start) / length - 1e-9))
+    settled = max(0, math.ceil((position_m[0] + settle - params.front_start) / length - 1e-9))
+    first = settled
+    n = _window_slabs(params, position_m, first, slabs, window_m)
+    if pass_length(first, n) < least:
+        first = earliest
+        n = _window_slabs(params, position_m, first, slabs, window_m)
+    if pass_length(first, n) < least:
+        raise ValueError(f"register_window: the record covers {pass_length(first, n):.1f} m "
+                         "of a model's pass over the line's slabs, too little to register")
     origin = first * length
-    # The window's model: slabs until its pass (front wheel to estimated_end + end_margin)
-    # covers window_m or the record's end; the last slab known, the others "estimated" but
-    # healthy (the geometry needs estimated units; none is damaged here).
-    reach = position_m[-1] - origin - params.end_margin
-    n = min(math.ceil((params.front_start + window_m) / length) + 1,
-            math.floor(reach / length + 1e-9) + 1, slabs - first)
-    if n < 3:
-        raise ValueError(f"register_window: the record covers {reach + params.end_margin:.1f} "
-                         "m of the line's track, too little for a window of the model's pass")
+    # The healthy window's model; the last slab known, the others "estimated" but healthy
+    # (the geometry needs estimated units; none is damaged here).
     geometry = dataclasses.replace(params.geometry, slabs=n, known_slabs_before=n - 2,
                                    known_slabs_after=1)
     window = dataclasses.replace(params, geometry=geometry)
-    keep = (profile_x >= origin - 1.0 - max_lag_m) & (profile_x <= origin + n * length + 1.0
-                                                       + max_lag_m)
+    back = origin + params.front_start - position_m[0]  # how far the record reaches back
+    lead_in = min(settle, back) if back > 0 else 0.0
+    window, k, lead_in = with_lead_in(window, lead_in, speed_kmh)
+    shift = k * length  # model x = window x + shift
+    local_x, local_z = profile_x - origin, np.asarray(profile_z, dtype=float)
 
     def compare(shift_m: float) -> Registration:
-        model = CoupledModel(window, speed_kmh, profile_x[keep] + shift_m - origin,
-                             profile_z[keep])
-        result = model.simulate(np.zeros((1, geometry.n_units)))
-        return correlation_offset(position_m, acceleration, result.position_m + origin,
-                                  result.wheel_acceleration[0], max_lag_m)
+        x, z = local_x + shift_m, local_z
+        if k and x[0] > window.rear_wheel_start - shift + 1e-9:  # no profile that far back
+            ahead = x >= -1e-9
+            try:
+                x, z = settling_profile(x[ahead], z[ahead], shift)
+            except MeasuredFileError as exc:
+                raise ValueError(f"register_window: {exc}") from None
+        else:
+            x = x + shift
+        keep = (x >= -1.0) & (x <= (k + n) * length + 1.0)
+        model = CoupledModel(window, speed_kmh, x[keep], z[keep])
+        result = model.simulate(np.zeros((1, model.geometry.n_units)))
+        return correlation_offset(position_m, acceleration, result.position_m - shift + origin,
+                                  result.wheel_acceleration[0], max_lag_m,
+                                  settle_m=max(3.0, lead_in))
 
-    first = compare(0.0)
-    if first.shift_m == 0.0:
-        return first
-    second = compare(first.shift_m)
-    offset = first.shift_m + second.offset_m
-    return dataclasses.replace(second, offset_m=offset, shift_m=offset,
-                               lags_m=second.lags_m + first.shift_m)
+    found = compare(0.0)
+    if found.shift_m == 0.0:
+        return found
+    left = compare(found.shift_m)
+    offset = found.shift_m + left.offset_m
+    return dataclasses.replace(left, offset_m=offset, shift_m=offset,
+                               lags_m=left.lags_m + found.shift_m)
 
 
 # ---------------------------------------------------------------------------------- import
