@@ -301,8 +301,10 @@ def running(workdir):
     return out
 
 
-@pytest.mark.parametrize("pass_, car_offset", [("simulated", "-0.5"), ("running", "-0.3")])
-def test_registration_recovers_a_known_profile_offset(request, tmp_path, pass_, car_offset):
+@pytest.mark.parametrize("pass_, car_offset, within", [("simulated", "-0.5", 0.005),
+                                                       ("running", "-0.3", 0.002)])
+def test_registration_recovers_a_known_profile_offset(request, tmp_path, pass_, car_offset,
+                                                      within):
     """The recording car reports the profile 0.5 m (0.3 m) behind (every feature at x as
     x - 0.5): the registration finds +0.5 m within its stated confidence and shifts the
     profile; also for a record of a train already running, which the registration's model
@@ -318,7 +320,9 @@ def test_registration_recovers_a_known_profile_offset(request, tmp_path, pass_, 
     assert _import(_files(files), out) == 0
     attrs = hdf5io.read_measured(out)["attrs"]
     confidence = attrs["registration_confidence_m"]
-    assert 0 < confidence < 0.05
+    # mm: what the estimators need (the running record's model train started static, the
+    # start transient alone costs 8 mm)
+    assert 0 < confidence < within
     assert abs(attrs["registration_offset_m"] + float(car_offset)) <= confidence
     assert attrs["registration_correlation"] > 0.9
     assert attrs["registration_shift_m"] == attrs["registration_offset_m"]
