@@ -296,7 +296,7 @@ def test_a_faster_logger_is_resampled_to_the_model_rate(record, campaign, tmp_pa
 def running(workdir):
     """A healthy pass whose record begins 10 m before the model's: the train running."""
     out = workdir / "running.h5"
-    assert main(["simulate", "--config", CI_CONFIG, "--seed", "5", "--lead-in-m", "10",
+    assert main(["simulate", "--config", CI_CONFIG, "--seed", "2", "--lead-in-m", "10",
                  "-o", str(out)]) == 0
     return out
 
