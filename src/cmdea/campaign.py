@@ -413,6 +413,9 @@ def import_campaign(campaign: dict, config: dict, axle: str | None = None,
         raise CampaignFileError(f"{acc['file']}: column time_s: {exc}") from None
     equal = resampled is values
     time_s = acc["time_s"] if equal else acc["time_s"][0] + np.arange(resampled.shape[0]) / fs
+    if not equal:  # resample_poly's last sample may lie up to a logger step past the record
+        inside = time_s <= acc["time_s"][-1] + 1e-9 / fs
+        time_s, resampled = time_s[inside], resampled[inside]
     if not equal:
         progress(f"import: {values.shape[0]} samples at {rate:g} Hz resampled to "
                  f"{resampled.shape[0]} at {fs:g} Hz")
