@@ -150,11 +150,11 @@ def slab_layout(slab_length_m: float, first_chainage_m: float | None = None,
                 end_chainage_m: float | None = None, starts_m: np.ndarray | None = None
                 ) -> np.ndarray:
     """Slab start chainages (m): ``starts_m`` as listed (checked by :func:`check_pitch`), or
-    the regular slabs of ``slab_length_m`` from ``first_chainage_m`` as far as they lie
-    wholly before ``end_chainage_m``."""
+    the regular slabs of ``slab_length_m`` from ``first_chainage_m`` that start before
+    ``end_chainage_m`` (the profile's end: the last one may reach past it)."""
     if starts_m is not None:
         return np.asarray(starts_m, dtype=float)
-    n = math.floor((end_chainage_m - first_chainage_m) / slab_length_m + 1e-9)
+    n = math.ceil((end_chainage_m - first_chainage_m) / slab_length_m - 1e-9)
     return first_chainage_m + slab_length_m * np.arange(max(n, 0))
 
 
@@ -429,7 +429,7 @@ def import_campaign(campaign: dict, config: dict, axle: str | None = None,
     chainage = np.interp(time_s, p_time, chain)
     px, pz = prof["chainage_m"], prof["level_mm"] * 1e-3
     lay = campaign.get("layout")
-    first = px[0] if first_slab_chainage_m is None else float(first_slab_chainage_m)
+    first_start = px[0] if first_slab_chainage_m is None else float(first_slab_chainage_m)
     if lay is not None:
         starts, ids, lay_file = lay["start_chainage_m"], list(lay["slab"]), lay["file"]
         bad = check_pitch(starts, length)
@@ -439,11 +439,13 @@ def import_campaign(campaign: dict, config: dict, axle: str | None = None,
                 f"{starts[bad] - starts[bad - 1]:.4f} m after the one before, the model's "
                 f"slab.length is {length:g} m (to {PITCH_TOLERANCE_M * 100:g} cm)")
     else:
-        starts = slab_layout(length, first, px[-1])
-        ids, lay_file = [str(i + 1) for i in range(starts.size)], "the regular layout"
+        starts = slab_layout(length, first_start, px[-1])
+        ids = [str(i + 1) for i in range(starts.size)]
+        lay_file = f"--first-slab-chainage-m {first_start:.17g} (the regular layout)"
         if starts.size == 0:
-            raise CampaignFileError(f"{prof['file']}: column chainage_m: the profile ends at "
-                                    f"{px[-1]:.3f} m, before one slab from {first:.3f} m")
+            raise CampaignFileError(f"{prof['file']}: row {px.size}, column chainage_m: the "
+                                    f"profile ends at {px[-1]:.3f} m, before the first slab "
+                                    f"from {first_start:.3f} m")
     record_end = chainage[-1]
     if px[0] > starts[0] + 1e-6:
         raise CampaignFileError(
