@@ -1,4 +1,4 @@
-"""The ``cmdea`` command line: simulate, measure, add noise, estimate, effect index, benchmark.
+"""The ``cmdea`` command line: simulate, measure, noise, estimate, effect index, line, bench.
 
 Every command writes its output through a temporary file renamed on success. Bad input (a
 :class:`cmdea.errors.InputError`) ends with one line on stderr naming the field and exit
@@ -174,6 +174,33 @@ def _check_save_start(args) -> None:
         raise UsageError(f"--save-start: {args.save_start} is also the -o file")
 
 
+def cmd_line(args) -> None:
+    """``cmdea line split|stitch|map|compare``: a line in segments."""
+    from cmdea.pipelines import line
+
+    say = _progress(args.quiet)
+    if args.line_command == "split":
+        from cmdea.config import load_config
+
+        if Path(args.output).exists() and not Path(args.output).is_dir():
+            raise UsageError(f"-o: {args.output} is not a directory")
+        line.split(load_config(args.config), args.record, args.output, args.segment_slabs,
+                   args.overlap_slabs, say)
+    elif args.line_command == "stitch":
+        _check_out(args.output)
+        if args.csv is not None:
+            _check_out(args.csv, "--csv")
+        if not (np.isfinite(args.threshold) and 0 <= args.threshold < 1):
+            raise UsageError(f"--threshold: {args.threshold} must be in [0, 1)")
+        line.stitch(args.segments, args.estimates, args.output, args.csv, args.threshold, say)
+    elif args.line_command == "map":
+        _check_out(args.output)
+        line.line_map(args.map, args.output, args.truth, say)
+    else:
+        _check_out(args.output)
+        line.compare(args.first, args.second, args.output, say)
+
+
 def cmd_bench(args) -> None:
     import json
 
@@ -231,6 +258,46 @@ def _add_measure(sub) -> None:
                    help="seed of the sensor noise (the profile error uses [seed, 1])")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_measure)
+
+
+def _add_line(sub) -> None:
+    """``cmdea line``: a line of any length in overlapping segments."""
+    from cmdea.metrics import DETECTION_THRESHOLD
+
+    p = sub.add_parser("line", help="a line of any length: split a record into overlapping "
+                       "segments, stitch their estimates into one map, draw it")
+    lsub = p.add_subparsers(dest="line_command", required=True, parser_class=_Parser)
+    q = lsub.add_parser("split", help="cut a line record into segment records and configs")
+    q.add_argument("record", help="a measured file of the whole line (cmdea measure / import)")
+    q.add_argument("--config", help="the model YAML (its known slabs before/after are each "
+                   "segment's margins; its geometry.slabs the line's for a record without "
+                   "line_slabs)")
+    q.add_argument("--segment-slabs", type=int, default=10,
+                   help="estimated slabs per segment (default 10: the paper's 16-slab model)")
+    q.add_argument("--overlap-slabs", type=int, default=2,
+                   help="estimated slabs consecutive segments share (default 2)")
+    q.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    q.add_argument("-o", "--output", required=True, help="directory of the segments")
+    q = lsub.add_parser("stitch", help="the segments' estimates as one table of the line")
+    q.add_argument("segments", help="segments.csv of cmdea line split")
+    q.add_argument("estimates", nargs="+", help="one estimate file per segment, in order")
+    q.add_argument("--csv", help="also write the table as CSV here")
+    q.add_argument("--threshold", type=float, default=DETECTION_THRESHOLD,
+                   help="estimates without intervals (refined): flagged when d > this "
+                   f"(default {DETECTION_THRESHOLD:g})")
+    q.add_argument("--quiet", action="store_true")
+    q.add_argument("-o", "--output", required=True, help="the line map (HDF5)")
+    q = lsub.add_parser("map", help="the condition map figure along the chainage")
+    q.add_argument("map", help="a line map of cmdea line stitch")
+    q.add_argument("--truth", help="truth.csv: chainage_from_m, chainage_to_m, degree")
+    q.add_argument("--quiet", action="store_true")
+    q.add_argument("-o", "--output", required=True, help="the figure (PNG)")
+    q = lsub.add_parser("compare", help="two inspections of the same line compared")
+    q.add_argument("first", help="the earlier inspection's line map")
+    q.add_argument("second", help="the later inspection's line map")
+    q.add_argument("--quiet", action="store_true")
+    q.add_argument("-o", "--output", required=True, help="the figure (PNG)")
+    p.set_defaults(func=cmd_line)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -305,6 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_estimate)
+
+    _add_line(sub)
 
     p = sub.add_parser("compile", help="compile the time-step loop into numba's cache (or "
                        "load it) in one precision; a JSON record of what was done")

@@ -528,3 +528,108 @@ def read_effect_index(path: str | Path) -> dict[str, Any]:
         out["index_units"] = str(read_attrs(fh["effect/index"]).get("units", "m^2/s^4"))
         out["attrs"] = read_attrs(fh)
     return out
+
+
+# ---------------------------------------------------------------------- a line in segments
+def read_line_layout(path: str | Path) -> dict[str, Any] | None:
+    """The line layout of a record: ``slab_start_chainage_m`` and ``slab_id`` (strings) of
+    ``/line``, or None when the record has none (a line of the model's regular slabs)."""
+    path = Path(path)
+    with open_input(path) as fh:
+        if "line/slab_start_chainage_m" not in fh:
+            return None
+        _require(fh, path, ("line/slab_id",))
+        return {"slab_start_chainage_m": fh["line/slab_start_chainage_m"][()].astype(float),
+                "slab_id": [str(_plain(v)) for v in fh["line/slab_id"][()]]}
+
+
+def write_segment_record(path: str | Path, *, config_text: str, attrs: dict, acceleration,
+                         sampling_rate_hz: float, position_m, time_s, profile_x, profile_z,
+                         slab_id, slab_start_chainage_m, truth: dict | None = None) -> None:
+    """A segment of a line record (``cmdea line split``): the measured layout (read by
+    :func:`read_measured`) in the segment model's coordinates, with ``/line/slab_id`` and
+    ``/line/slab_start_chainage_m`` of the segment's slabs and, from a record with a truth,
+    ``/truth/track/damage`` and ``estimated_damage`` of the segment (scoring only)."""
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, attrs)
+        sig = fh.create_group("signal")
+        write_dataset(sig, "wheel_acceleration", acceleration, "m/s^2",
+                      sampling_rate_hz=sampling_rate_hz,
+                      description="front axle-box vertical acceleration over the segment")
+        write_dataset(sig, "position_m", position_m, "m",
+                      description="front wheel position in the segment model's coordinates")
+        write_dataset(sig, "time_s", time_s, "s", description="from the segment's first sample")
+        _write_profile(fh, profile_x, profile_z)
+        line = fh.create_group("line")
+        write_dataset(line, "slab_start_chainage_m", slab_start_chainage_m, "m")
+        line.create_dataset("slab_id", data=np.array(list(slab_id), dtype=object),
+                            dtype=h5py.string_dtype())
+        if truth is not None:
+            grp = fh.create_group("truth")
+            trk = grp.create_group("track")
+            write_dataset(trk, "damage", truth["damage"], "1",
+                          description="true d of every unit of the segment's model")
+            write_dataset(trk, "estimated_damage", truth["estimated_damage"], "1",
+                          description="true d of the segment's estimated units")
+            for key, value in truth["attrs"].items():
+                grp.attrs[key] = value
+
+
+LINE_MAP_COLUMNS = ("chainage_from_m", "chainage_to_m", "slab", "unit", "line_unit", "degree",
+                    "interval_low", "interval_high", "flagged", "segment", "overlap_agrees")
+_LINE_MAP_UNITS = {"chainage_from_m": "m", "chainage_to_m": "m"}
+_LINE_MAP_DESCRIPTIONS = {
+    "slab": "the slab's id in the line's layout",
+    "unit": "CA mortar unit within its slab, 1..units_per_slab",
+    "line_unit": "unit along the line, 1-based from the line's first slab",
+    "degree": "estimated disengagement degree d",
+    "interval_low": "lower end of the 95 % interval (NaN: the method gives none)",
+    "interval_high": "upper end of the 95 % interval (NaN: the method gives none)",
+    "flagged": "1 where the unit is flagged damaged",
+    "segment": "the segment whose estimate was taken",
+    "overlap_agrees": "1: the overlapping segments' estimates lie in each other's intervals, "
+                      "0: they do not, -1: the unit lies in one segment only",
+    "true_degree": "the record's true d (a simulated record only)",
+}
+
+
+def write_line_map(path: str | Path, *, config_text: str, attrs: dict,
+                   table: dict[str, np.ndarray], slab_id, slab_start_chainage_m) -> None:
+    """A line's condition map (``cmdea line stitch``): one dataset per column of ``table``
+    under ``/line_map`` (:data:`LINE_MAP_COLUMNS`, and ``true_degree`` when given) and the
+    line's slabs ``/line_map/slabs/id`` and ``start_chainage_m`` (the boundaries drawn)."""
+    with atomic_h5(path) as fh:
+        _write_root(fh, config_text, attrs)
+        grp = fh.create_group("line_map")
+        for name, values in table.items():
+            if name == "slab":
+                grp.create_dataset(name, data=np.array(values, dtype=object),
+                                   dtype=h5py.string_dtype())
+                grp[name].attrs["units"] = "-"
+                continue
+            data = np.asarray(values)
+            if data.dtype == bool:
+                data = data.astype(np.int8)
+            write_dataset(grp, name, data, _LINE_MAP_UNITS.get(name, "1"),
+                          description=_LINE_MAP_DESCRIPTIONS.get(name, name))
+        slabs = grp.create_group("slabs")
+        slabs.create_dataset("id", data=np.array(list(slab_id), dtype=object),
+                             dtype=h5py.string_dtype())
+        write_dataset(slabs, "start_chainage_m", slab_start_chainage_m, "m")
+
+
+def read_line_map(path: str | Path) -> dict[str, Any]:
+    """A line map file: ``table`` (column -> array; ``slab`` as strings, ``flagged`` as
+    bool), ``slab_id`` and ``slab_start_chainage_m`` of the line's slabs, ``attrs``."""
+    path = Path(path)
+    with open_input(path) as fh:
+        _require(fh, path, tuple(f"line_map/{c}" for c in LINE_MAP_COLUMNS)
+                 + ("line_map/slabs/id", "line_map/slabs/start_chainage_m"))
+        grp = fh["line_map"]
+        table = {name: grp[name][()] for name in grp if isinstance(grp[name], h5py.Dataset)}
+        table["slab"] = np.array([str(_plain(v)) for v in table["slab"]], dtype=object)
+        table["flagged"] = table["flagged"].astype(bool)
+        return {"table": table,
+                "slab_id": [str(_plain(v)) for v in grp["slabs/id"][()]],
+                "slab_start_chainage_m": grp["slabs/start_chainage_m"][()].astype(float),
+                "attrs": read_attrs(fh)}
