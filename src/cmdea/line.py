@@ -166,7 +166,8 @@ def cut_segment(record: dict, segment: Segment, slab_length: float, front_start_
     px, pz = _segment_profile(np.asarray(record["irregularity/x_m"], dtype=float) - shift,
                               np.asarray(record["irregularity/z_m"], dtype=float),
                               min(first_x - rear_lag_m, 0.0) - extra_profile_m,
-                              segment.slabs * slab_length + extra_profile_m, segment)
+                              segment.slabs * slab_length + extra_profile_m, pass_end_m,
+                              segment)
     out = {
         "signal/wheel_acceleration": samples,
         "signal/position_m": positions,
@@ -201,12 +202,12 @@ def _constant_speed_grid(x: np.ndarray, acc: np.ndarray, keep: np.ndarray, rate:
 
 
 def _segment_profile(x: np.ndarray, z: np.ndarray, low: float, high: float,
-                     segment: Segment) -> tuple[np.ndarray, np.ndarray]:
+                     need_end: float, segment: Segment) -> tuple[np.ndarray, np.ndarray]:
     """The profile over [low, high] (segment coordinates, clipped to what the record has),
     with a sample at x = 0 exactly: the model's track begins there. A grid that misses 0 is
-    resampled (cubic spline, the model's own interpolation) onto its spacing shifted to it."""
-    if x[0] > 1e-9 or x[-1] < high - 1.0 - 1e-9:
-        # the profile must reach the segment's start and its end (the spare metre aside)
+    resampled (cubic spline, the model's own interpolation) onto its spacing shifted to it.
+    The profile must reach from 0 to ``need_end``, where the model's pass ends."""
+    if x[0] > 1e-9 or x[-1] < need_end - 1e-9:
         raise InputError(f"/irregularity/x_m: the profile ({x[0]:.3f} to {x[-1]:.3f} m in "
                          f"segment {segment.number}'s coordinates) does not cover the "
                          "segment's track")
