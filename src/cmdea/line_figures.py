@@ -26,6 +26,8 @@ FLAG_COLOUR = "#c0392b"
 DISAGREE_COLOUR = "#e67e22"
 SECOND_COLOUR = "#8e44ad"
 WIDTH_IN = 13.0  # inches: a landscape page
+# flagged units labelled with their chainage up to this many
+_LABELLED_FLAGS = 30
 # slab boundaries as lines when the slabs are at least this many to the inch of axis
 _SLABS_PER_INCH_FOR_LINES = 8.0
 
@@ -81,8 +83,8 @@ def _slab_boundaries(ax, strip, starts: np.ndarray, slab_length: float, lo: floa
     per_inch = edges.size / width_in
     if per_inch <= _SLABS_PER_INCH_FOR_LINES:
         for e in edges:
-            ax.axvline(e, color="0.8", lw=0.6, zorder=0)
-            strip.axvline(e, color="0.8", lw=0.6, zorder=0)
+            ax.axvline(e, color="0.72", lw=0.7, ls=(0, (4, 3)), zorder=0)
+            strip.axvline(e, color="0.72", lw=0.7, ls=(0, (4, 3)), zorder=0)
         return True
     strip.vlines(edges, 0.0, 0.18, color="0.45", lw=0.4)
     return False
@@ -100,20 +102,33 @@ def _flag_strip(strip, table: dict, span_m: float, label: str = "flagged") -> No
         mid, w = 0.5 * (a + b), max(b - a, wide)
         strip.axvspan(mid - w / 2, mid + w / 2, ymin=0.2, ymax=0.42, color=DISAGREE_COLOUR,
                       lw=0)
-    strip.set_yticks([0.72])
-    strip.set_yticklabels([label])
+    strip.set_yticks([0.72, 0.31])
+    strip.set_yticklabels([label, "overlap\ndisagrees" if label == "flagged" else ""],
+                          fontsize=8)
     strip.set_ylim(0, 1)
     strip.tick_params(axis="y", length=0)
 
 
-def _degree_curve(ax, table: dict, colour: str, label: str, band_label: str | None) -> None:
+def _degree_curve(ax, table: dict, colour: str, label: str, band_label: str | None,
+                  lw: float = 1.0, alpha: float = 1.0) -> None:
     x, y = _steps(table, table["degree"])
     low, high = np.asarray(table["interval_low"]), np.asarray(table["interval_high"])
     if np.any(np.isfinite(low)):
         _, yl = _steps(table, low)
         _, yh = _steps(table, high)
         ax.fill_between(x, yl, yh, color=colour, alpha=0.25, lw=0, label=band_label)
-    ax.plot(x, y, color=colour, lw=1.0, label=label)
+    ax.plot(x, y, color=colour, lw=lw, alpha=alpha, label=label)
+
+
+def _label_units(ax, table: dict, mask: np.ndarray, top: np.ndarray) -> None:
+    """Each marked unit's chainage above it (where to go), when they are few enough."""
+    if not 0 < mask.sum() <= _LABELLED_FLAGS:
+        return
+    mid = 0.5 * (np.asarray(table["chainage_from_m"]) + np.asarray(table["chainage_to_m"]))
+    for i in np.flatnonzero(mask):
+        ax.annotate(chainage_label(float(table["chainage_from_m"][i])),
+                    (mid[i], float(top[i])), xytext=(0, 5), textcoords="offset points",
+                    rotation=90, fontsize=7, ha="center", va="bottom", color=FLAG_COLOUR)
 
 
 def condition_map(table: dict, slab_start_chainage_m: np.ndarray, slab_length: float,
@@ -134,30 +149,36 @@ def condition_map(table: dict, slab_start_chainage_m: np.ndarray, slab_length: f
     flagged = np.asarray(table["flagged"], dtype=bool)
     if flagged.any():
         mid = 0.5 * (np.asarray(table["chainage_from_m"]) + np.asarray(table["chainage_to_m"]))
-        ax.plot(mid[flagged], np.asarray(table["degree"])[flagged], "v", ms=5,
+        degree = np.asarray(table["degree"])
+        ax.plot(mid[flagged], degree[flagged], "v", ms=5,
                 color=FLAG_COLOUR, label=f"flagged ({int(flagged.sum())} units)", ls="none")
+        top = np.where(np.isfinite(table["interval_high"]), table["interval_high"], degree)
+        _label_units(ax, table, flagged, top)
     if threshold is not None:
         ax.axhline(threshold, color="0.5", lw=0.6, ls=":", label=f"d = {threshold:g}")
-    ax.set_ylim(-0.03, 1.05)
+    ax.set_ylim(-0.03, 1.4)  # room above d = 1 for the chainage labels
+    ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("disengagement degree d (-)")
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Patch(color=DISAGREE_COLOUR))
     labels.append("overlap: segments disagree")
     if lines:
-        handles.append(plt.Line2D([], [], color="0.8", lw=0.6))
+        handles.append(plt.Line2D([], [], color="0.72", lw=0.7, ls=(0, (4, 3))))
         labels.append("slab boundary")
     else:
         handles.append(plt.Line2D([], [], color="0.45", lw=0.4))
         labels.append("slab boundary (ticks)")
-    ax.legend(handles, labels, loc="upper left", ncol=3, fontsize=8, framealpha=0.9)
+    # above the plot, where it hides no unit
+    ax.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=7,
+              fontsize=8, frameon=False, borderaxespad=0.2)
     n = len(table["degree"])
-    ax.set_title(f"{title + ': ' if title else ''}CA mortar condition, {n} units over "
+    fig.suptitle(f"{title + ': ' if title else ''}CA mortar condition, {n} units over "
                  f"{hi - lo:.1f} m ({chainage_label(lo)} to {chainage_label(hi)})",
-                 fontsize=10, loc="left")
+                 fontsize=10, x=0.07, ha="left", y=0.985)
     ax.grid(axis="y", color="0.92")
     _flag_strip(strip, table, hi - lo)
     _chainage_axis(strip, lo, hi)
-    fig.subplots_adjust(left=0.07, right=0.99, top=0.93, bottom=0.11)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.88, bottom=0.11)
     return fig
 
 
@@ -180,9 +201,12 @@ def compare_maps(a: dict, b: dict, slab_start_chainage_m: np.ndarray, slab_lengt
     starts = np.asarray(slab_start_chainage_m, dtype=float)
     _slab_boundaries(ax, strip, starts, slab_length, lo, hi, WIDTH_IN * 0.8)
     _slab_boundaries(dax, strip, starts, slab_length, lo, hi, WIDTH_IN * 0.8)
-    _degree_curve(ax, a, "#1f4e79", labels[0], f"{labels[0]}: 95 % interval")
-    _degree_curve(ax, b, SECOND_COLOUR, labels[1], f"{labels[1]}: 95 % interval")
-    ax.set_ylim(-0.03, 1.05)
+    # the first broad and pale under the second, so that both show where they coincide
+    _degree_curve(ax, a, "#5b9bd5", labels[0], f"{labels[0]}: 95 % interval", lw=3.0,
+                  alpha=0.8)
+    _degree_curve(ax, b, SECOND_COLOUR, labels[1], f"{labels[1]}: 95 % interval", lw=1.0)
+    ax.set_ylim(-0.03, 1.4)
+    ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("degree d (-)")
     ax.grid(axis="y", color="0.92")
     changed = intervals_disjoint(a, b)
@@ -197,19 +221,23 @@ def compare_maps(a: dict, b: dict, slab_start_chainage_m: np.ndarray, slab_lengt
                 label=f"intervals do not overlap ({int(changed.sum())} units)")
         dax.plot(mid[changed], change[changed], "o", mfc="none", ms=7, color=FLAG_COLOUR,
                  ls="none", label="intervals do not overlap")
+    top = np.fmax(np.asarray(a["degree"], dtype=float), np.asarray(b["degree"], dtype=float))
+    _label_units(ax, a, changed, top)
     reach = max(0.1, float(np.nanmax(np.abs(change))) * 1.15) if change.size else 1.0
     dax.set_ylim(-reach, reach)
     dax.set_ylabel("change in d (-)")
     dax.grid(axis="y", color="0.92")
-    ax.legend(loc="upper left", ncol=3, fontsize=8, framealpha=0.9)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=5, fontsize=8, frameon=False,
+              borderaxespad=0.2)
     dax.legend(loc="upper left", ncol=2, fontsize=8, framealpha=0.9)
-    ax.set_title(f"{labels[0]} and {labels[1]}: {len(a['degree'])} units over {hi - lo:.1f} m "
-                 f"({chainage_label(lo)} to {chainage_label(hi)})", fontsize=10, loc="left")
+    fig.suptitle(f"{labels[0]} and {labels[1]}: {len(a['degree'])} units over {hi - lo:.1f} m "
+                 f"({chainage_label(lo)} to {chainage_label(hi)})", fontsize=10, x=0.07,
+                 ha="left", y=0.985)
     _flag_strip(strip, {**b, "flagged": changed,
                         "overlap_agrees": np.full(changed.size, -1)}, hi - lo,
                 label="changed")
     _chainage_axis(strip, lo, hi)
-    fig.subplots_adjust(left=0.07, right=0.99, top=0.95, bottom=0.08)
+    fig.subplots_adjust(left=0.07, right=0.99, top=0.91, bottom=0.08)
     return fig
 
 
