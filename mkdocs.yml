@@ -67,6 +67,7 @@ nav:
       - Track, damage, noise and measurement: api/inputs.md
       - Estimation: api/estimation.md
       - Metrics: api/metrics.md
+      - A line in segments: api/line.md
       - Files, configuration, errors and pipelines: api/io.md
   - Performance: performance.md
   - Results: results.md

@@ -24,10 +24,9 @@ import numpy as np
 
 from cmdea.errors import InputError, UsageError
 
-# Two estimates' interval widths within this share of the wider one count as a tie: the
-# widths of one unit's estimates from two segments of one record differ by a few per cent
-# from the segments' own noise samples, which says nothing about which is right, while a
-# unit near its segment's edge sits beside margins taken as healthy.
+# Two estimates' interval widths within this share of each other count as a tie: a
+# difference that small says little of which estimate is right, while a unit near its
+# segment's edge sits beside margins taken as healthy (then the one farther from its edge).
 INTERVAL_TIE_RTOL = 0.1
 
 
