@@ -306,9 +306,13 @@ def line_map(map_path: str, output: str, truth: str | None = None,
 
     data = read_line_map(map_path)
     true = read_truth_csv(truth) if truth else None
-    fig = condition_map(data["table"], data["slab_start_chainage_m"],
+    table = data["table"]
+    # without intervals (refined) the flag is the threshold: draw it
+    threshold = (None if np.any(np.isfinite(table["interval_low"]))
+                 else float(data["attrs"].get("threshold", DETECTION_THRESHOLD)))
+    fig = condition_map(table, data["slab_start_chainage_m"],
                         float(data["attrs"].get("slab_length_m", 6.5)), truth=true,
-                        title=Path(map_path).name)
+                        title=Path(map_path).name, threshold=threshold)
     save(fig, output)
     progress(f"line map: {data['table']['degree'].size} units -> {output}")
 
