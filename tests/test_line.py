@@ -392,3 +392,33 @@ def test_a_record_estimated_whole_and_in_segments_agrees_within_the_intervals(li
     # and both find the three loose units, and only them
     assert sorted(np.flatnonzero(table["flagged"]) + 1) == [14, 27, 45]
     assert sorted(np.flatnonzero(read_estimate(d / "whole.h5")["flagged"]) + 1) == [14, 27, 45]
+
+
+def test_segments_of_a_varying_speed_record_are_passes_of_their_models(line, tmp_path):
+    """A record whose speed varies (positions warped by +-1 % of the speed) is resampled per
+    segment onto a grid the segment's model accepts as its pass (the estimate's own checks)."""
+    from cmdea.config import load_config
+    from cmdea.pipelines import measured_model
+
+    d, cfg, _ = line
+    warped = tmp_path / "warped.h5"
+    with h5py.File(d / "record.h5") as src, h5py.File(warped, "w") as dst:
+        for name in src:
+            src.copy(src[name], dst, name=name)
+        for key, value in src.attrs.items():
+            dst.attrs[key] = value
+        p = dst["signal/position_m"][()]
+        t = np.arange(p.size) / 1e4
+        del dst["signal/position_m"]
+        dst["signal/position_m"] = p + 0.01 * (300 / 3.6) * t[-1] / (2 * np.pi) * np.sin(
+            2 * np.pi * t / t[-1])
+    out = tmp_path / "seg"
+    assert main(["line", "split", str(warped), "--config", str(cfg), "--segment-slabs", "4",
+                 "--quiet", "-o", str(out)]) == 0
+    for n in (1, 2):
+        path = out / f"segment-00{n}.h5"
+        seg = read_measured(path)
+        assert seg["attrs"]["resampled"] == 1 and seg["attrs"]["speed_kmh"] != 300.0
+        config = load_config(out / f"segment-00{n}.yaml")
+        _, model, signal, settled = measured_model(config, str(path), 15.0)
+        assert settled == pytest.approx(15.0, abs=0.01) and signal.size == model.n_samples
