@@ -68,6 +68,7 @@ nav:
       - A campaign's files: api/campaign.md
       - Estimation: api/estimation.md
       - Metrics: api/metrics.md
+      - A line in segments: api/line.md
       - Files, configuration, errors and pipelines: api/io.md
   - Performance: performance.md
   - Results: results.md
