@@ -8,6 +8,7 @@
 #   snakemake --cores 2 --configfile config/ci.yaml      # the short CI study
 #   snakemake --report results/report.html               # every figure with its caption
 #   snakemake --cores 2 field                            # the field study (config/field.yaml)
+#   snakemake --cores 2 line                             # a line in segments (config/line.yaml)
 #
 # A --configfile is laid over config/config.yaml (it holds only what differs; a scenario grid
 # it gives replaces the default one), --config key=value changes single entries; the result
@@ -29,6 +30,8 @@ include: "workflow/rules/figures.smk"
 include: "workflow/rules/summary.smk"
 include: "workflow/rules/field_common.smk"
 include: "workflow/rules/field.smk"
+include: "workflow/rules/line_common.smk"
+include: "workflow/rules/line.smk"
 
 
 rule all:

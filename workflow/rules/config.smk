@@ -17,6 +17,8 @@ from snakemake.utils import update_config
 configfile: "config/config.yaml"
 # The field study's defaults (its `field:` section), layered the same way.
 configfile: "config/field.yaml"
+# The line's defaults (its `line:` section: the 1 km example campaign), layered the same way.
+configfile: "config/line.yaml"
 
 
 # Keys whose value a --configfile replaces instead of merging into.

@@ -15,6 +15,7 @@ required:
   - scenarios
   - figures
   - field
+  - line
 
 $defs:
   damage_spec:
@@ -325,6 +326,85 @@ $defs:
         propertyNames: {pattern: "^[A-Za-z][A-Za-z0-9_]*$"}
         additionalProperties: {$ref: "#/$defs/field_scenario"}
 
+  line_inspection:
+    description: >-
+      One inspection of the line: the campaign files cmdea import reads (docs/line.md), or,
+      with line.recipe, only its name (the files the recipe makes).
+    type: object
+    additionalProperties: false
+    required: [name]
+    properties:
+      name: {type: string, pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
+      acceleration: {type: string, minLength: 1}
+      positions: {type: string, minLength: 1}
+      profile: {type: string, minLength: 1}
+      layout: {type: [string, "null"], minLength: 1}
+      truth: {type: [string, "null"], minLength: 1}
+      acceleration_unit: {type: [string, "null"], enum: [m/s2, g, null]}
+      axle: {type: [string, "null"], minLength: 1}
+      first_slab_chainage_m: {type: [number, "null"]}
+  line:
+    description: >-
+      A line inspected in segments (snakemake line): the campaign of each inspection, the
+      segments, the estimator (docs/line.md).
+    type: object
+    additionalProperties: false
+    required: [recipe, inspections, method, segment_slabs, overlap_slabs]
+    properties:
+      recipe:
+        description: >-
+          An example campaign's recipe (examples/line/*.yaml) whose files the workflow makes;
+          null: every inspection names its files.
+        type: [string, "null"]
+        minLength: 1
+      inspections:
+        description: "The inspections, oldest first (null with a recipe: the recipe's)."
+        type: [array, "null"]
+        items: {$ref: "#/$defs/line_inspection"}
+        minItems: 1
+      compare:
+        description: "The two inspections compared (null: the first and the last)."
+        type: [array, "null"]
+        items: {type: string}
+        minItems: 2
+        maxItems: 2
+        default: null
+      model_config:
+        description: The estimator's model (null = model_config).
+        type: [string, "null"]
+        minLength: 1
+        default: null
+      method:
+        description: The estimator of every segment (cmdea estimate --method).
+        type: string
+        enum: [improved, regular, refined, robust]
+      segment_slabs:
+        description: Estimated slabs per segment.
+        type: integer
+        minimum: 1
+      overlap_slabs:
+        description: Estimated slabs two consecutive segments share.
+        type: integer
+        minimum: 0
+      register:
+        description: cmdea import registers the profile to the record (false --no-register).
+        type: boolean
+        default: true
+      register_window_m:
+        description: m of record the registration correlates.
+        type: number
+        exclusiveMinimum: 0
+        default: 60
+      estimate_resources:
+        description: mem_mb and runtime (min) of one segment's estimate job.
+        type: object
+        additionalProperties: false
+        required: [mem_mb, runtime]
+        properties:
+          mem_mb: {type: integer, minimum: 100}
+          runtime: {type: integer, minimum: 1}
+        default: {mem_mb: 2000, runtime: 60}
+
 properties:
   model_config:
     description: >-
@@ -397,3 +477,5 @@ properties:
       noise: {$ref: "#/$defs/scenario_names"}
   field:
     $ref: "#/$defs/field"
+  line:
+    $ref: "#/$defs/line"
