@@ -110,7 +110,9 @@ def inspection_row(name: str, map_path: str, truth_path: str | None, threshold: 
 def markdown(frame: pd.DataFrame) -> str:
     def cell(value) -> str:
         if isinstance(value, float):
-            return "" if math.isnan(value) else f"{value:.3g}"
+            if math.isnan(value):
+                return ""
+            return f"{value:.1f}" if abs(value) >= 1000 else f"{value:.3g}"
         return str(value)
     lines = ["| " + " | ".join(frame.columns) + " |",
              "|" + "|".join("---" for _ in frame.columns) + "|"]
