@@ -80,3 +80,39 @@ def test_a_log_without_the_slurm_executor_fails(tmp_path, capsys):
     log.write_text("Building DAG of jobs...\nlocalrule all:\n")
     assert check_slurm_run.main([str(log), "--jobcomp", str(_write(tmp_path))]) == 1
     assert "did not use the SLURM executor" in capsys.readouterr().err
+
+
+SEGMENTS_LOG = f"""SLURM run ID: {RUN}
+Job 4 has been submitted with SLURM jobid 11 (log: /w/.snakemake/slurm_logs/rule_line_estimate/2027-03_000/11.log).
+Job 5 has been submitted with SLURM jobid 12 (log: /w/.snakemake/slurm_logs/rule_line_estimate/2027-03_001/12.log).
+localrule line:
+"""  # noqa: E501
+
+
+def _span(job: str, start: str, end: str) -> str:
+    return (f"JobId={job} UserId=root(0) Name={RUN} JobState=COMPLETED Partition=local "
+            f"StartTime=2026-12-14T02:{start} EndTime=2026-12-14T02:{end} NodeList=vm")
+
+
+@pytest.mark.parametrize(
+    ("second", "status"),
+    [(("36:50", "37:40"), 0),   # overlapping: side by side
+     (("37:28", "38:10"), 1),   # starts as the first ends: one after the other
+     (("38:00", "38:30"), 1)],
+)
+def test_segments_must_run_side_by_side(tmp_path, capsys, second, status):
+    log = tmp_path / "run.log"
+    log.write_text(SEGMENTS_LOG)
+    jobcomp = _write(tmp_path, _span("11", "36:34", "37:28"), _span("12", *second))
+    args = [str(log), "--jobcomp", str(jobcomp), "--concurrent", "rule_line_estimate:2"]
+    assert check_slurm_run.main(args) == status
+    if status:
+        assert "at the same time, 2 expected" in capsys.readouterr().err
+
+
+def test_concurrent_needs_rule_and_count(tmp_path):
+    log = tmp_path / "run.log"
+    log.write_text(SEGMENTS_LOG)
+    jobcomp = _write(tmp_path, _span("11", "36:34", "37:28"))
+    assert check_slurm_run.main([str(log), "--jobcomp", str(jobcomp),
+                                 "--concurrent", "rule_line_estimate"]) == 2

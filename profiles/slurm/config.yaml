@@ -3,6 +3,7 @@
 #   pip install -e '.[workflow,cluster]'
 #   snakemake --profile profiles/slurm                                  # the paper's study
 #   snakemake --profile profiles/slurm --configfile config/ci.yaml      # the short CI study
+#   snakemake --profile profiles/slurm line                             # the 1 km line
 #
 # ------------------------------------------------------------ edit these for your cluster
 # slurm_partition: the partition (queue) every job goes to; "" takes the cluster's default.
@@ -42,6 +43,7 @@ keep-going: true
 set-threads:
   estimate: 1
   estimate_improved_refined: 1
+  line_estimate: 1
 set-resources:
   # CMDEA 26-79 s, refined 47-117 s with its start, regular GA 94 s (docs/cluster.md, unloaded);
   # loaded: improved 358 s wall, 83 s CPU, 219 MB; refined 269 s wall, 68 s CPU, 284 MB
@@ -93,6 +95,24 @@ set-resources:
   field_estimate_improved_refined:
     mem_mb: 1000
     runtime: 30 * attempt
+  # The line (snakemake ... line): one job per segment, side by side (no group). Its rules
+  # declare their requests (a segment's estimate: line.estimate_resources); here the
+  # runtimes grow on the retry. The 1 km campaign's two 20 kHz passes over 160 slabs are the
+  # longest job.
+  line_campaign:
+    mem_mb: 8000
+    runtime: 120 * attempt
+  line_import:
+    mem_mb: 4000
+    runtime: 30 * attempt
+  line_split:
+    mem_mb: 4000
+    runtime: 20 * attempt
+  line_estimate:
+    mem_mb: 2000
+    runtime: 60 * attempt
+  line_stitch:
+    runtime: 5 * attempt
 
 # Short jobs run together in one SLURM job instead of each waiting in the queue:
 # - signal: the rail profile of a spectrum, the passes of every scenario on it and their
@@ -115,3 +135,8 @@ groups:
   field_metrics: field_report
   field_summary: field_report
   field_figures: field_report
+  # the line: its maps, the comparison and the summary once the last segment is stitched;
+  # line_estimate is in no group, so that every segment is a SLURM job of its own
+  line_map: line_report
+  line_compare: line_report
+  line_summary: line_report

@@ -1,7 +1,7 @@
 """Check that a Snakemake run through profiles/slurm ran its jobs as SLURM jobs.
 
     python tests/slurm/check_slurm_run.py SNAKEMAKE.log... --jobcomp JOBCOMP.txt
-        [--cancelled N]
+        [--cancelled N] [--concurrent RULE:N]
 
 SNAKEMAKE.log is Snakemake's output of a run (or of a run and its resumption, several
 files); JOBCOMP.txt is SLURM's record of finished jobs (JobCompType=jobcomp/filetxt, as
@@ -10,7 +10,9 @@ been submitted with SLURM jobid S") must be in the record under the run's SLURM 
 (the "SLURM run ID"), and must have COMPLETED, except N that were CANCELLED (a test that
 cancels jobs on purpose); no rule but the target rules may run on this host. Prints, per
 rule or group, how many SLURM jobs ran and their run times as SLURM measured them
-(EndTime - StartTime).
+(EndTime - StartTime). With --concurrent rule_line_estimate:2, at least 2 of that rule's
+(or group's) SLURM jobs must have run at the same time (their StartTime-EndTime spans
+overlapping by at least a second): the jobs ran side by side, not one after another.
 
 Exit status: 0 all pass, 1 a check failed, 2 unreadable input.
 """
@@ -31,7 +33,7 @@ SUBMITTED = re.compile(
 )
 LOCAL = re.compile(r"^\s*localrule (\S+):$", re.M)
 # the workflow's target rules, which run no command
-TARGET_RULES = re.compile(r"all|scenario_\w+")
+TARGET_RULES = re.compile(r"all|scenario_\w+|line")
 
 
 def submissions(text: str) -> tuple[list[str], list[tuple[str, str, str]]]:
@@ -63,7 +65,28 @@ def run_seconds(fields: dict[str, str]) -> float | None:
     return (end - start).total_seconds()
 
 
-def check(logs: list[str], jobcomp: dict[str, dict[str, str]], cancelled: int) -> list[str]:
+def _spans(fields: dict[str, str]) -> tuple[datetime, datetime] | None:
+    try:
+        return (datetime.fromisoformat(fields["StartTime"]),
+                datetime.fromisoformat(fields["EndTime"]))
+    except (KeyError, ValueError):
+        return None
+
+
+def most_at_once(spans: list[tuple[datetime, datetime]]) -> int:
+    """The most spans running at one time (a span ending as another starts: not together;
+    SLURM records whole seconds, so spans must share at least one second)."""
+    events = sorted([(start, 1) for start, _ in spans] + [(end, -1) for _, end in spans],
+                    key=lambda e: (e[0], e[1]))
+    running = most = 0
+    for _, step in events:
+        running += step
+        most = max(most, running)
+    return most
+
+
+def check(logs: list[str], jobcomp: dict[str, dict[str, str]], cancelled: int,
+          concurrent: tuple[str, int] | None = None) -> list[str]:
     """The failures (empty when the run passes); prints what ran."""
     failures: list[str] = []
     run_ids: set[str] = set()
@@ -104,6 +127,16 @@ def check(logs: list[str], jobcomp: dict[str, dict[str, str]], cancelled: int) -
     if cancelled and states.get("CANCELLED", 0) != cancelled:
         failures.append(f"{states.get('CANCELLED', 0)} SLURM job(s) CANCELLED, "
                         f"{cancelled} expected")
+    if concurrent is not None:
+        part, wanted = concurrent
+        spans = [span for _, slurm_id, p in jobs if p == part and slurm_id in jobcomp
+                 and jobcomp[slurm_id].get("JobState") == "COMPLETED"
+                 and (span := _spans(jobcomp[slurm_id])) is not None]
+        together = most_at_once(spans)
+        print(f"  {part}: at most {together} of its {len(spans)} SLURM jobs at the same time")
+        if together < wanted:
+            failures.append(f"at most {together} {part} SLURM job(s) ran at the same time, "
+                            f"{wanted} expected")
     print(f"{len(jobs)} SLURM jobs of run(s) {', '.join(sorted(run_ids))}: "
           + ", ".join(f"{n} {s}" for s, n in sorted(states.items())))
     for part, values in sorted(times.items()):
@@ -119,14 +152,25 @@ def main(argv: list[str] | None = None) -> int:
                         help="SLURM's jobcomp/filetxt record of finished jobs")
     parser.add_argument("--cancelled", type=int, default=0,
                         help="SLURM jobs cancelled on purpose (default 0)")
+    parser.add_argument("--concurrent", metavar="RULE:N",
+                        help="at least N SLURM jobs of RULE (rule_NAME or group_NAME) ran at "
+                             "the same time")
     args = parser.parse_args(argv)
+    concurrent = None
+    if args.concurrent is not None:
+        part, sep, count = args.concurrent.rpartition(":")
+        if not sep or not part or not count.isdigit() or int(count) < 1:
+            print(f"check_slurm_run: --concurrent {args.concurrent}: RULE:N expected",
+                  file=sys.stderr)
+            return 2
+        concurrent = (part, int(count))
     try:
         logs = [p.read_text(errors="replace") for p in args.logs]
         jobcomp = read_jobcomp(args.jobcomp)
     except OSError as exc:
         print(f"check_slurm_run: {exc}", file=sys.stderr)
         return 2
-    failures = check(logs, jobcomp, args.cancelled)
+    failures = check(logs, jobcomp, args.cancelled, concurrent)
     for line in failures:
         print(f"FAIL: {line}", file=sys.stderr)
     return 1 if failures else 0
