@@ -21,8 +21,14 @@ spectrum: china
 lead_in_m: 65.0
 record_end_margin_m: 1.95
 # The logger's rate: the truth is simulated at this rate (integration.sampling_rate of the
-# truth model) and cmdea import resamples it to the estimator model's 10 kHz.
-logger_rate_hz: 20000
+# truth model); cmdea import resamples a faster logger to the estimator model's 10 kHz.
+# 10 kHz, not a DAQ's common 20 kHz: at 20 kHz the model's automatic rail-mode count
+# (rail.modes: auto, the stability limit) rises by half (8-slab track: 167 modes against
+# 114), and the truth's wheel acceleration, decimated to 10 kHz, differs from the 10 kHz
+# model's by 7.3 % of its RMS (0.8 % with the mode count held at 114); on the 8-slab CI track
+# (1 % noise, robust) that took E from 0.0009 to 0.045 and lost the 0.4 pair and the 0.7
+# unit. A truth at 20 kHz is a truth with more rail modes than the estimator's model.
+logger_rate_hz: 10000
 seeds:
   profile: 12001      # the rail profile (China spectrum), the same at every inspection
   scatter: 12002      # the track's scatter, the same at every inspection

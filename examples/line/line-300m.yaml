@@ -16,7 +16,7 @@ speed_kmh: 300
 spectrum: china
 lead_in_m: 65.0
 record_end_margin_m: 1.95
-logger_rate_hz: 20000
+logger_rate_hz: 10000     # not 20 kHz: see line-100m.yaml
 seeds:
   profile: 12301
   scatter: 12302

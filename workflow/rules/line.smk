@@ -30,7 +30,7 @@ rule line_campaign:
         f"{LINE_DIR}/benchmarks/campaign.tsv"
     threads: 1
     resources:
-        # 100 m (22 slabs) at 20 kHz: 6 s a pass, 0.3 GB; 1 km (160 slabs): minutes, GB
+        # 100 m (22 slabs): 4 s a pass, 0.3 GB; 1 km (160 slabs): minutes a pass, GB
         mem_mb=8000,
         runtime=120,
     params:
