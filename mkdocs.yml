@@ -52,6 +52,7 @@ nav:
       - Rerunning a scenario: rerunning.md
       - Your own measurement: own-measurement.md
       - Field measurements and the field study: field.md
+      - A line in segments: line.md
       - On a cluster: cluster.md
       - The pinned environment: environment.md
       - CI and the regression check: ci.md
