@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import importlib.util
 import json
 import os
 import shutil
@@ -30,9 +31,12 @@ from .conftest import SHORT_TRACK
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "workflow" / "schemas" / "config.schema.yaml"
 SCRIPTS = ROOT / "workflow" / "scripts"
-CONFIGS = {"default": ROOT / "config" / "config.yaml", "ci": ROOT / "config" / "ci.yaml"}
-# Loaded after config/config.yaml as the defaults of its `field:` section (config.smk).
+CONFIGS = {"default": ROOT / "config" / "config.yaml", "ci": ROOT / "config" / "ci.yaml",
+           "line-ci": ROOT / "config" / "line-ci.yaml"}
+# Loaded after config/config.yaml as the defaults of its `field:` and `line:` sections
+# (config.smk).
 FIELD_DEFAULTS = ROOT / "config" / "field.yaml"
+LINE_DEFAULTS = ROOT / "config" / "line.yaml"
 
 
 def _load(path: Path) -> dict:
@@ -64,9 +68,11 @@ def _merged(base: dict, layer: dict) -> dict:
 
 
 def _layered(name: str) -> dict:
-    """The configuration a study runs with: config/config.yaml and config/field.yaml with the
-    named file laid over them, the scenario grid replaced whole (workflow/rules/config.smk)."""
-    base = _merged(_load(CONFIGS["default"]), _load(FIELD_DEFAULTS))
+    """The configuration a study runs with: config/config.yaml, config/field.yaml and
+    config/line.yaml with the named file laid over them, the scenario grid replaced whole
+    (workflow/rules/config.smk)."""
+    base = _merged(_merged(_load(CONFIGS["default"]), _load(FIELD_DEFAULTS)),
+                   _load(LINE_DEFAULTS))
     if name == "default":
         return base
     layer = _load(CONFIGS[name])
@@ -780,3 +786,155 @@ def test_field_metrics_and_summary_on_small_estimates(tmp_path):
     assert {"d90", "d90_empirical", "bias", "rms", "coverage", "wall_time_s", "E_q10",
             "E_q90"} <= set(rows[0])
     assert out["md"].read_text().startswith("| scenario | method | realisations | E |")
+
+
+# ---------------------------------------------------------------------------------- the line
+def test_line_dry_run_on_the_ci_variant():
+    """config/line-ci.yaml: the 100 m example campaign made from its recipe, each inspection
+    imported with the registration, split by the checkpoint into segments of 4 estimated
+    slabs sharing 1, under results/ci/line."""
+    result = _snakemake("line", "--forceall", "--configfile", "config/line-ci.yaml",
+                        "--printshellcmds")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert ("python examples/line/make_campaign.py examples/line/line-100m.yaml"
+            " -o results/ci/line/campaign") in output
+    for name in ("2027-03", "2027-09"):
+        imported = next(x for x in output.splitlines()
+                        if "cmdea import" in x and f"-o results/ci/line/records/{name}.h5" in x)
+        assert f"--acceleration results/ci/line/campaign/{name}/acceleration.csv.gz" in imported
+        assert f"--layout results/ci/line/campaign/{name}/layout.csv" in imported
+        assert "--register-window-m 60" in imported and "--config config/model.yaml" in imported
+        assert (f"cmdea line split results/ci/line/records/{name}.h5"
+                " --config config/model.yaml --segment-slabs 4 --overlap-slabs 1"
+                f" -o results/ci/line/segments/{name}") in output
+    assert "checkpoint line_split" in output
+    assert "results/line/" not in output  # the 1 km example is not part of it
+
+
+def test_line_default_is_the_1km_example():
+    result = _snakemake("line", "--forceall", "--printshellcmds")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert "examples/line/line-1km.yaml -o results/line/campaign" in output
+    assert "--segment-slabs 10 --overlap-slabs 2" in output
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [("line={overlap_slabs: 4}",
+      "line.overlap_slabs: 4 must be below line.segment_slabs (4)"),
+     ("line={recipe: null}", "line.inspections: null needs line.recipe"),
+     ("line={compare: [2027-03, 2026-01]}", "line.compare: '2026-01' is not an inspection"),
+     ("line={inspections: [{name: site1}]}", "line.inspections[0].acceleration: missing")],
+)
+def test_line_dry_run_refuses_a_bad_line_config_in_one_line(setting, message):
+    result = _snakemake("line", "--configfile", "config/line-ci.yaml", "--config", setting)
+    output = result.stdout + result.stderr
+    assert result.returncode != 0
+    assert message in output, output[-2000:]
+    assert sum(message in line for line in output.splitlines()) >= 1
+    assert "cmdea import" not in output  # refused before any job is planned
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "key"),
+    [(("line", "segment_slabs"), 0, "segment_slabs"),
+     (("line", "method"), "ours", "method"),
+     (("line", "inspections"), [{"name": "a", "acceleration_unit": "mg"}], "acceleration_unit"),
+     (("line", "segment_slab"), 4, "segment_slab")],
+)
+def test_schema_refuses_bad_line_entry(validator, path, value, key):
+    config = _layered("line-ci")
+    errors = list(validator.iter_errors(_set(config, path, value)))
+    assert errors, f"{path} = {value!r} was accepted"
+    assert any(key in e.message or key in [str(p) for p in e.absolute_path] for e in errors)
+
+
+def _make_campaign():
+    spec = importlib.util.spec_from_file_location(
+        "make_campaign", ROOT / "examples" / "line" / "make_campaign.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("name", ["line-100m", "line-300m", "line-1km"])
+def test_example_recipes_read_and_their_truth_is_a_model(name, tmp_path):
+    """Every example recipe is read, its truth model is one the package accepts (the line's
+    slabs, the logger's rate, the scatter with its seed), and truth.csv lists every estimated
+    unit along the chainage with the recipe's degrees."""
+    from cmdea.config import model_parameters
+
+    make = _make_campaign()
+    recipe = make.read_recipe(str(ROOT / "examples" / "line" / f"{name}.yaml"))
+    geometry = make.line_geometry(recipe, str(ROOT / "config" / "model.yaml"))
+    assert geometry["slabs"] == recipe["estimated_slabs"] + 6
+    truth = make.truth_model(recipe, str(ROOT / "config" / "model.yaml"), geometry)
+    assert truth["geometry"]["slabs"]["value"] == geometry["slabs"]
+    assert truth["variability"]["seed"] == recipe["seeds"]["scatter"]
+    assert model_parameters(truth).geometry.n_estimated == recipe["estimated_slabs"] * 10
+    degrees = make.inspection_degrees(recipe, geometry)
+    assert len(degrees) == 2 and degrees[0] != degrees[1]  # a defect grew
+    assert all(0.3 <= d <= 0.9 for d in degrees[0].values())
+    make.write_truth(tmp_path / "truth.csv", degrees[1], geometry, recipe["chainage_origin_m"])
+    rows = list(csv.DictReader(open(tmp_path / "truth.csv")))
+    assert len(rows) == recipe["estimated_slabs"] * 10
+    assert float(rows[0]["chainage_from_m"]) == recipe["chainage_origin_m"] + 5 * 6.5
+    assert all(float(a["chainage_to_m"]) == float(b["chainage_from_m"])
+               for a, b in zip(rows, rows[1:], strict=False))
+    flagged = {i + 1 for i, r in enumerate(rows) if float(r["degree"]) > 0}
+    assert flagged == set(degrees[1])
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [({"estimated_slabs": 0}, "estimated_slabs: 0 is outside"),
+     ({"measure": {"noise": 0.01}}, "measure.noise: not a cmdea measure option"),
+     ({"speed_kmh": "fast"}, "speed_kmh: 'fast' is not a number"),
+     ({"defects": [{"units": [9999], "degree": 0.5}]}, "defects[0].units: 9999 is outside")],
+)
+def test_make_campaign_refuses_a_bad_recipe_in_one_line(tmp_path, change, message):
+    recipe = _load(ROOT / "examples" / "line" / "line-100m.yaml")
+    recipe.update(change)
+    path = tmp_path / "recipe.yaml"
+    path.write_text(yaml.safe_dump(recipe))
+    result = subprocess.run([sys.executable, str(ROOT / "examples" / "line" / "make_campaign.py"),
+                             str(path), "-o", str(tmp_path / "out")], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert result.stderr.strip().count("\n") == 0 and message in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_line_summary_against_the_truth(tmp_path):
+    """The summary counts false alarms, misses of d >= 0.2 and the intervals' coverage
+    against the answer key, and refuses a table without a column naming it."""
+    truth = tmp_path / "truth.csv"
+    table = tmp_path / "map.csv"
+    true = [0.0, 0.6, 0.0, 0.3, 0.0]
+    degree = [0.0, 0.55, 0.2, 0.01, 0.0]
+    flagged = [False, True, True, False, False]
+    with open(truth, "w") as fh:
+        fh.write("chainage_from_m,chainage_to_m,slab,unit,degree\n")
+        for k, d in enumerate(true):
+            fh.write(f"{12032.5 + 0.65 * k:.3f},{12033.15 + 0.65 * k:.3f},6,{k + 1},{d}\n")
+    with open(table, "w") as fh:
+        fh.write("chainage_from_m,chainage_to_m,slab,unit,line_unit,degree,interval_low,"
+                 "interval_high,flagged,segment,overlap_agrees\n")
+        for k, (d, f) in enumerate(zip(degree, flagged, strict=True)):
+            fh.write(f"{12032.5 + 0.65 * k:.3f},{12033.15 + 0.65 * k:.3f},6,{k + 1},{k + 1},"
+                     f"{d},{d - 0.1},{d + 0.1},{f},1,\n")
+    out = tmp_path / "summary.csv"
+    command = [sys.executable, str(SCRIPTS / "line_summary.py"), "--map", f"a={table}",
+               "--truth", f"a={truth}", "--threshold", "0.05", "--method", "robust",
+               "--csv", str(out), "--md", str(tmp_path / "summary.md")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    row = next(csv.DictReader(open(out)))
+    assert (int(row["units"]), int(row["flagged"]), int(row["false_alarms"])) == (5, 2, 1)
+    assert int(row["misses_d02"]) == 1 and int(row["damaged_units"]) == 2
+    assert float(row["coverage"]) == pytest.approx(3 / 5)  # unit 3 (0.2 +- 0.1) and 4 miss
+    table.write_text("chainage_from_m,degree\n12032.5,0\n")
+    result = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "column chainage_to_m missing" in result.stderr

@@ -266,7 +266,7 @@ def make_campaign(recipe_path: str, output: str, log=print) -> None:
             f"({geometry['known_before']} known, {geometry['estimated_slabs']} estimated, "
             f"{geometry['known_after']} known), {geometry['slabs'] * geometry['slab_length']:g} m"
             f" from chainage {origin:g} m, simulated at {recipe['logger_rate_hz']:g} Hz")
-        for inspection, damage in zip(recipe["inspections"], degrees):
+        for inspection, damage in zip(recipe["inspections"], degrees, strict=True):
             name = str(inspection["name"])
             log(f"inspection {name}: "
                 + (", ".join(f"{u}:{d:g}" for u, d in sorted(damage.items())) or "healthy"))

@@ -88,7 +88,7 @@ def inspection_row(name: str, map_path: str, truth_path: str | None, threshold: 
     truth = _read(truth_path, TRUTH_COLUMNS)
     key = (table["chainage_from_m"] * 1000).round().astype("int64")
     truth_key = (truth["chainage_from_m"] * 1000).round().astype("int64")
-    degrees = dict(zip(truth_key, truth["degree"].astype(float)))
+    degrees = dict(zip(truth_key, truth["degree"].astype(float), strict=True))
     known = key.isin(list(degrees)).to_numpy()
     true = key[known].map(degrees).to_numpy(float)
     estimate = table["degree"].to_numpy(float)[known]
