@@ -257,6 +257,9 @@ def make_campaign(recipe_path: str, output: str, log=print) -> None:
     out = Path(output)
     out.parent.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    work.chmod(0o777 & ~umask)  # mkdtemp's 0700 would stay on the campaign's directory
     try:
         header = (f"# Truth model of example campaign {recipe.get('name', recipe_path)}, "
                   f"written by examples/line/make_campaign.py from {recipe_path}\n")
@@ -282,8 +285,10 @@ def make_campaign(recipe_path: str, output: str, log=print) -> None:
                   "-o", str(simulated)], log)
             _run(["cmdea", "measure", str(simulated), *measure_options(recipe, inspection),
                   "--seed", str(int(inspection["seed"])), "-o", str(measured)], log)
+            # the truth model's geometry: the layout's slabs are the line's, not the
+            # nominal model's 16
             _run(["cmdea", "export", str(measured), "--chainage-origin-m", f"{origin!r}",
-                  "-o", str(directory)], log)
+                  "--config", str(truth_file), "--gzip", "-o", str(directory)], log)
             _deterministic_gzip(directory)
             missing = [f for f in CAMPAIGN_FILES if not (directory / f).is_file()]
             if missing:
