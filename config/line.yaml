@@ -36,6 +36,10 @@ line:
   # segment by cmdea line split (known_slabs_before + segment_slabs + known_slabs_after).
   model_config: null
   method: robust
+  # The recording car's stated RMS error of its profile, mm: the robust method then fits a
+  # correction of the profile jointly with the degrees (cmdea estimate --profile-error-mm);
+  # null takes the profile as exact.
+  profile_error_mm: null
   # estimated slabs per segment, and how many consecutive segments share
   segment_slabs: 10
   overlap_slabs: 2

@@ -110,9 +110,11 @@ rule line_estimate:
         method=LINE["method"],
         threshold=config["detection_threshold"],
         seed=config["ga"]["first_seed"],
+        profile=line_profile_option(),
     shell:
         "cmdea estimate {input.record} --config {input.model} --method {params.method}"
-        " --seed {params.seed} --threshold {params.threshold} --quiet -o {output}"
+        " --seed {params.seed} {params.profile} --threshold {params.threshold} --quiet"
+        " -o {output}"
         " > {log} 2>&1"
 
 

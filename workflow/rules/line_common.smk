@@ -77,6 +77,9 @@ def _check_line() -> None:
                             f"line.segment_slabs ({LINE['segment_slabs']})")
     if LINE_RECIPE and not Path(LINE_RECIPE).is_file():
         raise WorkflowError(f"line.recipe: {LINE_RECIPE} does not exist")
+    if LINE.get("profile_error_mm") and LINE["method"] != "robust":
+        raise WorkflowError(f"line.profile_error_mm: {LINE['profile_error_mm']} needs "
+                            f"line.method robust (not {LINE['method']})")
     if not Path(LINE_MODEL).is_file():
         raise WorkflowError(f"line.model_config: {LINE_MODEL} does not exist")
 
@@ -87,6 +90,14 @@ _check_line()
 wildcard_constraints:
     inspection=_alternatives(LINE_INSPECTIONS),
     segment=r"\d+",
+
+
+def line_profile_option() -> str:
+    """cmdea estimate's --profile-error-mm: the recording car's stated accuracy, which the
+    robust method fits a correction of the profile for; nothing where the profile is taken
+    as exact (null or 0)."""
+    error = LINE.get("profile_error_mm")
+    return f"--profile-error-mm {error}" if error else ""
 
 
 # ---------------------------------------------------------------------------------- file names

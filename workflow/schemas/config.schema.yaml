@@ -378,6 +378,14 @@ $defs:
         description: The estimator of every segment (cmdea estimate --method).
         type: string
         enum: [improved, regular, refined, robust]
+      profile_error_mm:
+        description: >-
+          The recording car's stated RMS error of the profile (mm): the robust method fits a
+          correction of the profile with it (cmdea estimate --profile-error-mm); null or 0
+          takes the profile as exact.
+        type: [number, "null"]
+        minimum: 0
+        default: null
       segment_slabs:
         description: Estimated slabs per segment.
         type: integer
