@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "workflow" / "schemas" / "config.schema.yaml"
 SCRIPTS = ROOT / "workflow" / "scripts"
 CONFIGS = {"default": ROOT / "config" / "config.yaml", "ci": ROOT / "config" / "ci.yaml",
-           "line-ci": ROOT / "config" / "line-ci.yaml"}
+           "line-ci": ROOT / "config" / "line-ci.yaml",
+           "line-ci-ideal": ROOT / "config" / "line-ci-ideal.yaml"}
 # Loaded after config/config.yaml as the defaults of its `field:` and `line:` sections
 # (config.smk).
 FIELD_DEFAULTS = ROOT / "config" / "field.yaml"
@@ -859,7 +860,7 @@ def _make_campaign():
     return module
 
 
-@pytest.mark.parametrize("name", ["line-100m", "line-300m", "line-1km"])
+@pytest.mark.parametrize("name", ["line-100m", "line-100m-ideal", "line-300m", "line-1km"])
 def test_example_recipes_read_and_their_truth_is_a_model(name, tmp_path):
     """Every example recipe is read, its truth model is one the package accepts (the line's
     slabs, the logger's rate, the scatter with its seed), and truth.csv lists every estimated
@@ -872,7 +873,10 @@ def test_example_recipes_read_and_their_truth_is_a_model(name, tmp_path):
     assert geometry["slabs"] == recipe["estimated_slabs"] + 6
     truth = make.truth_model(recipe, str(ROOT / "config" / "model.yaml"), geometry)
     assert truth["geometry"]["slabs"]["value"] == geometry["slabs"]
-    assert truth["variability"]["seed"] == recipe["seeds"]["scatter"]
+    if recipe.get("variability"):
+        assert truth["variability"]["seed"] == recipe["seeds"]["scatter"]
+    else:
+        assert "variability" not in truth
     assert model_parameters(truth).geometry.n_estimated == recipe["estimated_slabs"] * 10
     degrees = make.inspection_degrees(recipe, geometry)
     assert len(degrees) == 2 and degrees[0] != degrees[1]  # a defect grew
