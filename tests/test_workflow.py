@@ -821,6 +821,32 @@ def test_line_default_is_the_1km_example():
     assert "--segment-slabs 10 --overlap-slabs 2" in output
 
 
+def test_line_dry_run_on_a_campaign_of_ones_own_files():
+    """A campaign named by its files (here the committed 100 m example's): no campaign job,
+    cmdea import of the named files with the unit given, the truth where it is named."""
+    files = "examples/line/campaign-100m/{}/"
+    inspections = ", ".join(
+        f"{{name: {n}, acceleration: {files.format(n)}acceleration.csv.gz, positions: "
+        f"{files.format(n)}positions.csv, profile: {files.format(n)}profile.csv"
+        + (f", truth: {files.format(n)}truth.csv, acceleration_unit: m/s2}}" if n == "a"
+           else "}")
+        for n in ("a", "b"))
+    # the directories are named 2027-03 and 2027-09: map a and b onto them
+    inspections = inspections.replace("campaign-100m/a/", "campaign-100m/2027-03/").replace(
+        "campaign-100m/b/", "campaign-100m/2027-09/")
+    result = _snakemake("line", "--forceall", "--configfile", "config/line-ci.yaml", "--config",
+                        f"line={{recipe: null, inspections: [{inspections}]}}",
+                        "--printshellcmds")
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert "make_campaign" not in output
+    imported = next(x for x in output.splitlines()
+                    if "cmdea import" in x and "-o results/ci/line/records/a.h5" in x)
+    assert "examples/line/campaign-100m/2027-03/acceleration.csv.gz" in imported
+    assert "--acceleration-unit m/s2" in imported and "--layout" not in imported
+    assert "results/ci/line/figures/compare_a_b.png" in output
+
+
 @pytest.mark.parametrize(
     ("setting", "message"),
     [("line={overlap_slabs: 4}",

@@ -110,9 +110,11 @@ LINE_SUMMARY = {"csv": f"{LINE_DIR}/summary.csv", "md": f"{LINE_DIR}/summary.md"
 
 
 def line_targets() -> list[str]:
+    # a single inspection has nothing to be compared with
+    compare = [LINE_COMPARE_FIGURE] if len(LINE_INSPECTIONS) > 1 else []
     return [*(line_file("maps", n, "csv") for n in LINE_INSPECTIONS),
             *(f"{LINE_DIR}/figures/{n}_map.png" for n in LINE_INSPECTIONS),
-            LINE_COMPARE_FIGURE, *LINE_SUMMARY.values()]
+            *compare, *LINE_SUMMARY.values()]
 
 
 def line_campaign_outputs() -> list[str]:
