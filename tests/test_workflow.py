@@ -485,12 +485,12 @@ TINY_TABLE = Path("results/summary/metrics.csv")
 
 
 def _tiny_workflow(directory: Path) -> Path:
-    """A copy of the workflow (Snakefile, rules, scripts, configs, default profile) with the
-    tiny study as its --configfile."""
+    """A copy of the workflow (Snakefile, rules, scripts, configs, default profile, the example
+    campaigns' recipes it reads) with the tiny study as its --configfile."""
     _require_snakemake_command()
     directory.mkdir()
     shutil.copy(ROOT / "Snakefile", directory)
-    for sub in ("workflow", "config", "profiles"):
+    for sub in ("workflow", "config", "profiles", "examples"):
         shutil.copytree(ROOT / sub, directory / sub,
                         ignore=shutil.ignore_patterns("__pycache__"))
     (directory / "tiny.yaml").write_text(yaml.safe_dump(TINY))
