@@ -1,6 +1,7 @@
 """Make an example campaign of a line: the files a logger and a recording car deliver.
 
     python examples/line/make_campaign.py examples/line/line-100m.yaml -o DIR
+    python examples/line/make_campaign.py examples/line/line-100m.yaml -o DIR --inspection 2027-09
 
 From a recipe (examples/line/*.yaml: the line's length, its defects, the track's scatter, the
 train's speed, the measurement chain, the logger's rate, the chainage origin, the seeds) the
@@ -26,8 +27,9 @@ later inspection changes the degrees it names and draws its own measurement chai
 
 The same recipe gives the same bytes: every random draw comes from the recipe's seeds, and
 the compressed file is written without a time stamp. Files are written to a temporary
-directory beside DIR and moved into place at the end. A bad recipe: one line naming the
-entry, exit status 2.
+directory beside DIR and moved into place at the end (with --inspection, that inspection's
+directory alone: the inspections of a long line are simulated side by side). A bad recipe:
+one line naming the entry, exit status 2.
 """
 
 from __future__ import annotations
@@ -247,8 +249,14 @@ def measure_options(recipe: dict, inspection: dict) -> list[str]:
     return out
 
 
-def make_campaign(recipe_path: str, output: str, log=print) -> None:
+def make_campaign(recipe_path: str, output: str, only: str | None = None, log=print) -> None:
+    """Every inspection of the recipe into ``output`` (replaced whole), or with ``only`` that
+    inspection alone into ``output``/NAME (the others left as they are)."""
     recipe = read_recipe(recipe_path)
+    names = [str(i["name"]) for i in recipe["inspections"]]
+    if only is not None and only not in names:
+        raise RecipeError(f"--inspection {only}: not an inspection of {recipe_path} "
+                          f"({', '.join(names)})")
     model_path = recipe.get("model", "config/model.yaml")
     geometry = line_geometry(recipe, model_path)
     origin = float(recipe["chainage_origin_m"])
@@ -271,6 +279,8 @@ def make_campaign(recipe_path: str, output: str, log=print) -> None:
             f" from chainage {origin:g} m, simulated at {recipe['logger_rate_hz']:g} Hz")
         for inspection, damage in zip(recipe["inspections"], degrees, strict=True):
             name = str(inspection["name"])
+            if only is not None and name != only:
+                continue
             log(f"inspection {name}: "
                 + (", ".join(f"{u}:{d:g}" for u, d in sorted(damage.items())) or "healthy"))
             directory = work / name
@@ -298,9 +308,15 @@ def make_campaign(recipe_path: str, output: str, log=print) -> None:
             simulated.unlink()
             measured.unlink()
         truth_file.unlink()
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(work, out)
+        if only is not None:
+            out.mkdir(exist_ok=True)
+            if (out / only).exists():
+                shutil.rmtree(out / only)
+            os.replace(work / only, out / only)
+        else:
+            if out.exists():
+                shutil.rmtree(out)
+            os.replace(work, out)
     finally:
         if work.exists():
             shutil.rmtree(work)
@@ -310,9 +326,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("recipe", help="the campaign's recipe (examples/line/*.yaml)")
     parser.add_argument("-o", "--output", required=True, help="directory of the campaign")
+    parser.add_argument("--inspection", metavar="NAME",
+                        help="make this inspection alone, into DIR/NAME")
     args = parser.parse_args(argv)
     try:
-        make_campaign(args.recipe, args.output)
+        make_campaign(args.recipe, args.output, args.inspection)
     except (RecipeError, ConfigError) as exc:
         print(f"make_campaign: error: {exc}", file=sys.stderr)
         return 2

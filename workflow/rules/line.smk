@@ -16,28 +16,32 @@ rule line:
 
 
 rule line_campaign:
-    """An example campaign's files, made from its recipe by the truth model, cmdea measure
-    and cmdea export (examples/line/make_campaign.py)."""
+    """An inspection of an example campaign: its files made from the recipe by the truth
+    model, cmdea measure and cmdea export (examples/line/make_campaign.py); the inspections
+    are independent jobs."""
     input:
         recipe=LINE_RECIPE or [],
         script=LINE_SCRIPT,
         defaults=DEFAULT_MODEL,
     output:
-        line_campaign_outputs(),
+        [f"{LINE_CAMPAIGN_DIR}/{{inspection}}/{file}"
+         for file in (*LINE_CAMPAIGN_FILES.values(), LINE_TRUTH_FILE)],
     log:
-        f"{LINE_DIR}/logs/campaign.log",
+        f"{LINE_DIR}/logs/campaign/{{inspection}}.log",
     benchmark:
-        f"{LINE_DIR}/benchmarks/campaign.tsv"
+        f"{LINE_DIR}/benchmarks/campaign/{{inspection}}.tsv"
     threads: 1
     resources:
-        # 100 m (22 slabs): 4 s a pass, 0.3 GB; 1 km (160 slabs): minutes a pass, GB
+        # 100 m (22 slabs): 4 s a pass, 0.3 GB; 1 km (160 slabs): 1034-1193 s wall on 2
+        # loaded cores (about 800 s of CPU), 2.2 GB
         mem_mb=8000,
         runtime=120,
     params:
         # the campaign's directory: <campaign>/<inspection>/<file>
         output=lambda w, output: str(Path(output[0]).parent.parent),
     shell:
-        "python {input.script} {input.recipe} -o {params.output} > {log} 2>&1"
+        "python {input.script} {input.recipe} -o {params.output}"
+        " --inspection {wildcards.inspection} > {log} 2>&1"
 
 
 rule line_import:

@@ -117,14 +117,6 @@ def line_targets() -> list[str]:
             *compare, *LINE_SUMMARY.values()]
 
 
-def line_campaign_outputs() -> list[str]:
-    """Every file the example recipe makes (none without a recipe)."""
-    if not LINE_RECIPE:
-        return []
-    return [f"{LINE_CAMPAIGN_DIR}/{name}/{file}" for name in _recipe_inspections(LINE_RECIPE)
-            for file in (*LINE_CAMPAIGN_FILES.values(), LINE_TRUTH_FILE)]
-
-
 # ---------------------------------------------------------------------- input functions
 def _line_import_inputs(wildcards) -> dict:
     files = LINE_INSPECTIONS[wildcards.inspection]
