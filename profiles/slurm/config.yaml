@@ -97,7 +97,7 @@ set-resources:
     runtime: 30 * attempt
   # The line (snakemake ... line): one job per segment, side by side (no group). Its rules
   # declare their requests (a segment's estimate: line.estimate_resources); here the
-  # runtimes grow on the retry. The 1 km campaign's two passes over 160 slabs (and 10 of lead-in) are the
+  # runtimes grow on the retry. A 1 km campaign's pass (160 slabs and 10 of lead-in) is the
   # longest job.
   line_campaign:
     mem_mb: 8000
