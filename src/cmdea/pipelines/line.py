@@ -136,16 +136,10 @@ def split(config: dict, record: str, out_dir: str, segment_slabs: int, overlap_s
 def read_segments(path: str):
     """The plan of a ``segments.csv``: (segments, their record paths, config paths);
     InputError naming the file, row and column."""
-    import pandas as pd
 
     from cmdea.line import Segment
 
-    try:
-        frame = pd.read_csv(path)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a CSV table") from None
+    frame = _read_csv(path)
     missing = [c for c in SEGMENTS_COLUMNS if c not in frame.columns]
     if missing:
         raise InputError(f"{path}: column {missing[0]!r} is missing")
@@ -279,12 +273,7 @@ def read_truth_csv(path: str) -> dict:
     row and column."""
     import pandas as pd
 
-    try:
-        frame = pd.read_csv(path)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
-        raise InputError(f"{path}: not a CSV table") from None
+    frame = _read_csv(path)
     out = {}
     for name in ("chainage_from_m", "chainage_to_m", "degree"):
         if name not in frame.columns:
@@ -338,3 +327,15 @@ def compare(first: str, second: str, output: str,
                        labels=(Path(first).stem, Path(second).stem))
     save(fig, output)
     progress(f"line compare: {ta['degree'].size} units -> {output}")
+
+
+def _read_csv(path: str):
+    """A CSV table as a DataFrame; InputError naming the file when it is missing or no table."""
+    import pandas as pd
+
+    try:
+        return pd.read_csv(path)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        raise InputError(f"{path}: not a CSV table") from None
